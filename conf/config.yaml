@@ -1,0 +1,13 @@
+# Root config: `tae <stage>` and `dvc exp run` compose this with the groups below.
+defaults:
+  - _self_
+
+seed: 0
+
+paths:
+  data: data
+  prepared: data/prepared
+  models: models
+  results: results
+  metrics: metrics
+  reports: reports

@@ -1,0 +1,145 @@
+"""The one box convention of `tae` and vectorised box maths.
+
+Boxes are float ``[x, y, w, h]``: 0-based, continuous pixel coordinates, exactly as the
+benchmarks' annotation files store them. ``(x, y)`` is the top-left corner. A row of NaN means
+"no box" (target absent or not annotated). Arrays are ``(N, 4) float64``; every function also
+accepts a single box of shape ``(4,)`` and returns the matching shape.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+
+CentreConvention = Literal["half", "half_minus_one"]
+"""``half``: centre ``x + w/2`` (got10k, pytracking, continuous).
+``half_minus_one``: centre ``x + (w-1)/2`` (pysot-toolkit and its vision4robotics copies, OTB MATLAB)."""
+
+ValidityRule = Literal["finite", "wh_positive", "all_positive"]
+"""``finite``: no NaN/inf. ``wh_positive``: finite and w, h > 0 (vision4robotics toolkits).
+``all_positive``: finite and x, y, w, h all > 0 (StrangerZhang pysot-toolkit, OTB MATLAB)."""
+
+
+def as_boxes(boxes: np.ndarray | list) -> np.ndarray:
+    """Return ``boxes`` as a float64 array of shape ``(N, 4)`` (a single box becomes ``(1, 4)``)."""
+    arr = np.asarray(boxes, dtype=np.float64)
+    if arr.ndim == 1:
+        arr = arr[None, :]
+    if arr.ndim != 2 or arr.shape[1] != 4:
+        raise ValueError(f"expected boxes of shape (N, 4) or (4,), got {arr.shape}")
+    return arr
+
+
+def _like(result: np.ndarray, original: np.ndarray | list) -> np.ndarray:
+    return result[0] if np.ndim(original) == 1 else result
+
+
+def valid_mask(boxes: np.ndarray, rule: ValidityRule = "wh_positive") -> np.ndarray:
+    """Boolean mask of the rows that are a usable box under a toolkit's ``rule``."""
+    b = as_boxes(boxes)
+    finite = np.isfinite(b).all(axis=1)
+    with np.errstate(invalid="ignore"):
+        if rule == "finite":
+            mask = finite
+        elif rule == "wh_positive":
+            mask = finite & (b[:, 2] > 0) & (b[:, 3] > 0)
+        elif rule == "all_positive":
+            mask = finite & (b > 0).all(axis=1)
+        else:
+            raise ValueError(f"unknown validity rule {rule!r}; expected finite, wh_positive or all_positive")
+    return _like(mask, boxes)
+
+
+def xywh_to_xyxy(boxes: np.ndarray) -> np.ndarray:
+    """``[x, y, w, h]`` → ``[x1, y1, x2, y2]`` with ``x2 = x + w`` (continuous corners)."""
+    b = as_boxes(boxes)
+    out = np.concatenate([b[:, :2], b[:, :2] + b[:, 2:]], axis=1)
+    return _like(out, boxes)
+
+
+def xyxy_to_xywh(boxes: np.ndarray) -> np.ndarray:
+    """``[x1, y1, x2, y2]`` → ``[x, y, w, h]``."""
+    b = as_boxes(boxes)
+    out = np.concatenate([b[:, :2], b[:, 2:] - b[:, :2]], axis=1)
+    return _like(out, boxes)
+
+
+def centres(boxes: np.ndarray, convention: CentreConvention = "half") -> np.ndarray:
+    """Box centres ``(N, 2)`` under a toolkit's centre ``convention``."""
+    b = as_boxes(boxes)
+    if convention == "half":
+        c = b[:, :2] + b[:, 2:] / 2.0
+    elif convention == "half_minus_one":
+        c = b[:, :2] + (b[:, 2:] - 1.0) / 2.0
+    else:
+        raise ValueError(f"unknown centre convention {convention!r}; expected half or half_minus_one")
+    return _like(c, boxes)
+
+
+def xywh_to_cxcywh(boxes: np.ndarray) -> np.ndarray:
+    """``[x, y, w, h]`` → ``[cx, cy, w, h]`` with the continuous centre ``x + w/2``."""
+    b = as_boxes(boxes)
+    out = np.concatenate([b[:, :2] + b[:, 2:] / 2.0, b[:, 2:]], axis=1)
+    return _like(out, boxes)
+
+
+def cxcywh_to_xywh(boxes: np.ndarray) -> np.ndarray:
+    """``[cx, cy, w, h]`` → ``[x, y, w, h]``."""
+    b = as_boxes(boxes)
+    out = np.concatenate([b[:, :2] - b[:, 2:] / 2.0, b[:, 2:]], axis=1)
+    return _like(out, boxes)
+
+
+def iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise continuous IoU of two box arrays of equal length.
+
+    Intersection is ``max(0, min(x2) - max(x1))`` on continuous corners (no ``+1``), as in
+    got10k and pysot-toolkit. Rows where either box is NaN give NaN; boxes of zero area give 0.
+    """
+    pa, pb = as_boxes(a), as_boxes(b)
+    if pa.shape != pb.shape:
+        raise ValueError(f"iou needs arrays of equal shape, got {pa.shape} and {pb.shape}")
+    ax1, ay1 = pa[:, 0], pa[:, 1]
+    ax2, ay2 = ax1 + pa[:, 2], ay1 + pa[:, 3]
+    bx1, by1 = pb[:, 0], pb[:, 1]
+    bx2, by2 = bx1 + pb[:, 2], by1 + pb[:, 3]
+    iw = np.maximum(0.0, np.minimum(ax2, bx2) - np.maximum(ax1, bx1))
+    ih = np.maximum(0.0, np.minimum(ay2, by2) - np.maximum(ay1, by1))
+    inter = iw * ih
+    union = pa[:, 2] * pa[:, 3] + pb[:, 2] * pb[:, 3] - inter
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = np.where(union > 0, inter / np.where(union > 0, union, 1.0), 0.0)
+    out = np.clip(out, 0.0, 1.0)
+    out[~(np.isfinite(pa).all(axis=1) & np.isfinite(pb).all(axis=1))] = np.nan
+    return _like(out, a)
+
+
+def centre_error(a: np.ndarray, b: np.ndarray, convention: CentreConvention = "half") -> np.ndarray:
+    """Row-wise Euclidean distance between box centres (pixels); NaN where either box is NaN."""
+    d = centres(as_boxes(a), convention) - centres(as_boxes(b), convention)
+    return _like(np.sqrt((d**2).sum(axis=1)), a)
+
+
+def normalized_centre_error(
+    pred: np.ndarray, gt: np.ndarray, convention: CentreConvention = "half"
+) -> np.ndarray:
+    """Centre error with each axis divided by the ground-truth width/height (pysot/LaSOT NP)."""
+    p, g = as_boxes(pred), as_boxes(gt)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        d = (centres(p, convention) - centres(g, convention)) / g[:, 2:]
+    return _like(np.sqrt((d**2).sum(axis=1)), pred)
+
+
+def clip_to_image(boxes: np.ndarray, width: float, height: float) -> np.ndarray:
+    """Clip boxes to the image ``[0, width] x [0, height]``; boxes fully outside get w or h = 0."""
+    xyxy = xywh_to_xyxy(as_boxes(boxes))
+    xyxy[:, [0, 2]] = np.clip(xyxy[:, [0, 2]], 0.0, float(width))
+    xyxy[:, [1, 3]] = np.clip(xyxy[:, [1, 3]], 0.0, float(height))
+    return _like(xyxy_to_xywh(xyxy), boxes)
+
+
+def area(boxes: np.ndarray) -> np.ndarray:
+    """Box areas ``w * h``."""
+    b = as_boxes(boxes)
+    return _like(b[:, 2] * b[:, 3], boxes)

@@ -1,0 +1,86 @@
+"""The data model: a tracking ``Sequence`` and a ``Benchmark`` of sequences with splits."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from tae.data.frames import read_frame
+
+
+@dataclass(frozen=True, eq=False)
+class Sequence:
+    """One tracking sequence.
+
+    ``gt`` is ``(N, 4) float64`` in the ``tae.boxes`` convention, with NaN rows for frames
+    without a box. ``frames`` are absolute paths in playback order; frames load lazily as RGB.
+    """
+
+    name: str
+    frames: tuple[Path, ...]
+    gt: np.ndarray
+    attributes: dict[str, bool] = field(default_factory=dict)
+    category: str | None = None
+    frame_size: tuple[int, int] | None = None  # (width, height)
+    fps: float = 30.0
+
+    def __post_init__(self) -> None:
+        gt = np.asarray(self.gt, dtype=np.float64).reshape(-1, 4)
+        if len(gt) != len(self.frames):
+            raise ValueError(f"sequence {self.name}: {len(self.frames)} frames but {len(gt)} boxes")
+        object.__setattr__(self, "gt", gt)
+        object.__setattr__(self, "frames", tuple(Path(p) for p in self.frames))
+
+    def __len__(self) -> int:
+        return len(self.frames)
+
+    @property
+    def init_box(self) -> np.ndarray:
+        """The first-frame box, which initialises a tracker under OPE."""
+        return self.gt[0]
+
+    def frame(self, index: int) -> np.ndarray:
+        """Frame ``index`` as RGB ``uint8 (H, W, 3)``."""
+        return read_frame(self.frames[index])
+
+    def iter_frames(self) -> Iterator[np.ndarray]:
+        """Frames in order, each decoded when reached."""
+        for path in self.frames:
+            yield read_frame(path)
+
+    @property
+    def attribute_names(self) -> list[str]:
+        """Names of the attributes this sequence has."""
+        return [name for name, present in self.attributes.items() if present]
+
+
+@dataclass(eq=False)
+class Benchmark:
+    """A named set of sequences under one root, with named splits (e.g. ``train``/``test``)."""
+
+    name: str
+    root: Path
+    sequences: dict[str, Sequence]
+    splits: dict[str, list[str]] = field(default_factory=dict)
+    attribute_names: tuple[str, ...] = ()
+
+    def __len__(self) -> int:
+        return len(self.sequences)
+
+    def __iter__(self) -> Iterator[Sequence]:
+        return iter(self.sequences.values())
+
+    def __getitem__(self, name: str) -> Sequence:
+        return self.sequences[name]
+
+    def split(self, name: str | None) -> list[Sequence]:
+        """Sequences of split ``name`` (all sequences when ``name`` is None or ``"all"``)."""
+        if name in (None, "all"):
+            return list(self.sequences.values())
+        if name not in self.splits:
+            known = ", ".join(sorted(self.splits)) or "none"
+            raise KeyError(f"benchmark {self.name} has no split {name!r} (splits: {known})")
+        return [self.sequences[s] for s in self.splits[name]]

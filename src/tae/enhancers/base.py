@@ -1,0 +1,158 @@
+"""The ``Enhancer`` interface, the registry, and strict loading of official checkpoints."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any, ClassVar
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+ENHANCERS: dict[str, type[Enhancer]] = {}
+
+
+def register(name: str) -> Callable[[type[Enhancer]], type[Enhancer]]:
+    """Class decorator registering an enhancer under ``name`` for ``load_enhancer``."""
+
+    def wrap(cls: type[Enhancer]) -> type[Enhancer]:
+        if name in ENHANCERS and ENHANCERS[name] is not cls:
+            raise ValueError(f"enhancer name {name!r} registered twice ({ENHANCERS[name].__name__}, {cls.__name__})")
+        cls.name = name
+        ENHANCERS[name] = cls
+        return cls
+
+    return wrap
+
+
+class Enhancer(nn.Module):
+    """A low-light enhancer: ``float32 (B, 3, H, W)`` RGB in [0, 1] → same shape, clamped to [0, 1].
+
+    Subclasses implement ``enhance`` on an input already padded to ``pad_multiple`` (with
+    ``pad_mode``); ``forward`` pads, calls it, crops back and clamps, so any H and W work.
+    """
+
+    name: ClassVar[str] = "enhancer"
+    pad_multiple: ClassVar[int] = 1
+    pad_mode: ClassVar[str] = "reflect"
+    trainable: ClassVar[bool] = True
+
+    def enhance(self, x: torch.Tensor) -> torch.Tensor:
+        """The method itself on a padded batch; returns the enhanced image (unclamped is fine)."""
+        raise NotImplementedError
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if x.ndim != 4 or x.shape[1] != 3:
+            raise ValueError(f"{self.name}: expected a (B, 3, H, W) RGB batch, got shape {tuple(x.shape)}")
+        h, w = x.shape[-2:]
+        padded = pad_to_multiple(x, self.pad_multiple, self.pad_mode)
+        out = self.enhance(padded)[..., :h, :w]
+        return out.clamp(0.0, 1.0)
+
+    @property
+    def param_count(self) -> int:
+        """Number of unique parameters."""
+        return sum(p.numel() for p in self.parameters())
+
+
+def pad_to_multiple(x: torch.Tensor, multiple: int, mode: str = "reflect") -> torch.Tensor:
+    """Pad the bottom and right of ``x`` so H and W are multiples of ``multiple``.
+
+    Reflect padding needs the pad to be smaller than the side; larger pads fall back to
+    ``replicate`` for the excess (tiny inputs only).
+    """
+    if multiple <= 1:
+        return x
+    h, w = x.shape[-2:]
+    ph, pw = (-h) % multiple, (-w) % multiple
+    if ph == 0 and pw == 0:
+        return x
+    if mode == "reflect" and (ph >= h or pw >= w):
+        mode = "replicate"
+    if mode == "zeros":
+        return F.pad(x, (0, pw, 0, ph), mode="constant", value=0.0)
+    return F.pad(x, (0, pw, 0, ph), mode=mode)
+
+
+_CONTAINER_KEYS = ("state_dict", "params", "model_state_dict", "model", "net", "params_ema")
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that cannot be loaded into the named enhancer."""
+
+
+def _describe(obj: Any) -> str:
+    if isinstance(obj, Mapping):
+        keys = list(obj.keys())
+        shown = ", ".join(map(str, keys[:8])) + (", ..." if len(keys) > 8 else "")
+        return f"a mapping with {len(keys)} keys ({shown})"
+    return f"an object of type {type(obj).__name__}"
+
+
+def unwrap_state_dict(obj: Any, source: str | Path = "<checkpoint>") -> dict[str, torch.Tensor]:
+    """Find the tensor state dict inside the usual checkpoint containers; strip ``module.``."""
+    seen = 0
+    while isinstance(obj, Mapping) and seen < 4:
+        if obj and all(isinstance(v, torch.Tensor) for v in obj.values()):
+            break
+        inner = next((obj[k] for k in _CONTAINER_KEYS if k in obj and isinstance(obj[k], Mapping)), None)
+        if inner is None:
+            break
+        obj, seen = inner, seen + 1
+    if not isinstance(obj, Mapping) or not obj or not all(isinstance(v, torch.Tensor) for v in obj.values()):
+        raise CheckpointError(f"{source}: no tensor state dict found; the file holds {_describe(obj)}")
+    state = dict(obj)
+    if all(k.startswith("module.") for k in state):
+        state = {k[len("module."):]: v for k, v in state.items()}
+    return state
+
+
+def read_checkpoint(path: str | Path) -> dict[str, torch.Tensor]:
+    """``torch.load(weights_only=True)`` a checkpoint file and unwrap its state dict."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"{path}: checkpoint file does not exist")
+    try:
+        obj = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # torch raises many types for truncated or foreign files
+        raise CheckpointError(f"{path}: cannot read as a PyTorch checkpoint ({type(err).__name__}: {err})") from None
+    return unwrap_state_dict(obj, path)
+
+
+def load_state_strict(module: nn.Module, state: Mapping[str, torch.Tensor], source: str | Path) -> None:
+    """``load_state_dict(strict=True)`` with an error listing missing/unexpected/mismatched keys."""
+    own = module.state_dict()
+    missing = [k for k in own if k not in state]
+    unexpected = [k for k in state if k not in own]
+    mismatched = [
+        f"{k} (checkpoint {tuple(state[k].shape)}, model {tuple(own[k].shape)})"
+        for k in own
+        if k in state and tuple(state[k].shape) != tuple(own[k].shape)
+    ]
+    if missing or unexpected or mismatched:
+        parts = []
+        for label, keys in (("missing", missing), ("unexpected", unexpected), ("shape mismatch", mismatched)):
+            if keys:
+                parts.append(f"{label} keys ({len(keys)}): " + ", ".join(keys[:10]) + (" ..." if len(keys) > 10 else ""))
+        name = getattr(module, "name", type(module).__name__)
+        raise CheckpointError(f"{source}: does not fit enhancer {name!r}: " + "; ".join(parts))
+    module.load_state_dict(dict(state), strict=True)
+
+
+def load_enhancer(name: str, weights: str | Path | None = None, **options: Any) -> Enhancer:
+    """Build the registered enhancer ``name`` with ``options``; load ``weights`` strictly if given."""
+    from tae.enhancers import discover
+
+    discover()
+    if name not in ENHANCERS:
+        raise KeyError(f"unknown enhancer {name!r}; registered: {', '.join(sorted(ENHANCERS))}")
+    enhancer = ENHANCERS[name](**options)
+    if weights is not None:
+        state = read_checkpoint(weights)
+        loader = getattr(enhancer, "load_official_state", None)
+        if loader is not None:
+            loader(state, weights)
+        else:
+            load_state_strict(enhancer, state, weights)
+    return enhancer.eval()

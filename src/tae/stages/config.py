@@ -1,0 +1,83 @@
+"""Config loading for stage entry points (the only place besides stages that touches Hydra).
+
+Three ways to run a stage, one ``run(cfg)`` behind them:
+
+* ``tae <stage> key=value group=option ...``: composes ``conf/`` with the Hydra compose API;
+* ``tae <stage> -m key=a,b ...``: a Hydra multirun through ``hydra.main`` (launchers, sweeps);
+* ``tae <stage> --params params.yaml [key=value ...]``: reads the DVC-composed ``params.yaml``
+  (what ``dvc.yaml`` stages use, so ``dvc exp run -S`` takes effect).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig, OmegaConf
+
+CONFIG_NAME = "config"
+
+
+def config_dir() -> Path:
+    """The ``conf/`` folder: ``$TAE_CONFIG_DIR``, else ``./conf``, else the one beside the source tree."""
+    env = os.environ.get("TAE_CONFIG_DIR")
+    if env:
+        return Path(env).resolve()
+    here = Path.cwd() / "conf"
+    if (here / f"{CONFIG_NAME}.yaml").is_file():
+        return here.resolve()
+    return Path(__file__).resolve().parents[3] / "conf"
+
+
+def compose(overrides: list[str] | None = None, config_path: Path | None = None) -> DictConfig:
+    """Compose ``conf/config.yaml`` with Hydra ``overrides`` and resolve interpolations."""
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_dir
+
+    with initialize_config_dir(str(config_path or config_dir()), version_base="1.3"):
+        cfg = hydra_compose(CONFIG_NAME, overrides=list(overrides or []))
+    OmegaConf.resolve(cfg)
+    return cfg
+
+
+def load_params(path: str | Path, overrides: list[str] | None = None) -> DictConfig:
+    """Read a composed ``params.yaml`` and apply ``key=value`` overrides (dotted keys)."""
+    cfg = OmegaConf.load(path)
+    if overrides:
+        cfg = OmegaConf.merge(cfg, OmegaConf.from_dotlist(list(overrides)))
+    OmegaConf.resolve(cfg)
+    return cfg  # type: ignore[return-value]
+
+
+def stage_main(run: Callable[[DictConfig], Any], argv: list[str], prog: str) -> int:
+    """Parse a stage's arguments, build its config one of the three ways, and call ``run``."""
+    if any(a in ("-h", "--help") for a in argv):
+        print(f"usage: tae {prog} [--params params.yaml] [-m] [key=value | group=option ...]")
+        return 0
+    if "--params" in argv:
+        i = argv.index("--params")
+        if i + 1 >= len(argv):
+            print(f"tae {prog}: --params needs a file", file=sys.stderr)
+            return 2
+        rest = argv[:i] + argv[i + 2 :]
+        run(load_params(argv[i + 1], rest))
+        return 0
+    if "-m" in argv or "--multirun" in argv:
+        import hydra
+
+        def job(cfg: DictConfig) -> None:
+            OmegaConf.resolve(cfg)
+            run(cfg)
+
+        saved = sys.argv
+        sys.argv = [f"tae {prog}"] + argv + [f"hydra.job.name={prog}"]
+        try:
+            hydra.main(config_path=str(config_dir()), config_name=CONFIG_NAME, version_base="1.3")(job)()
+        finally:
+            sys.argv = saved
+        return 0
+    run(compose(argv))
+    return 0

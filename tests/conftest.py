@@ -1,0 +1,27 @@
+"""Shared test fixtures: the `../shared` folder (skips cleanly where it is absent)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+SHARED = Path(os.environ.get("TAE_SHARED_DIR", REPO_ROOT.parent / "shared"))
+
+
+@pytest.fixture(scope="session")
+def shared_dir() -> Path:
+    """The project's `shared/` folder of parity fixtures and real frames; skip when absent."""
+    if not SHARED.is_dir():
+        pytest.skip(f"shared fixtures not found at {SHARED} (set TAE_SHARED_DIR); users cloning the repo have none")
+    return SHARED
+
+
+def shared_path(*parts: str) -> Path:
+    """A path under `shared/`, skipping the calling test when it does not exist."""
+    path = SHARED.joinpath(*parts)
+    if not path.exists():
+        pytest.skip(f"shared fixture {path} not found (set TAE_SHARED_DIR); users cloning the repo have none")
+    return path
