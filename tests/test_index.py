@@ -55,3 +55,17 @@ def test_index_errors_name_the_file(tmp_path):
     bad.write_text('{"format": "tae-index/1",\n oops}')
     with pytest.raises(DataFormatError, match=r"bad.json:2: invalid JSON"):
         load_index(bad)
+
+
+def test_extra_frames_round_trip(tmp_path):
+    bench = _bench(tmp_path)
+    seq = bench["seqA"]
+    extra = tuple(p.with_name("high_" + p.name) for p in seq.frames)
+    for p in extra:
+        write_frame(p, np.full((8, 10, 3), 200, np.uint8))
+    bench.sequences["seqA"] = Sequence(seq.name, seq.frames, seq.gt, extra_frames={"high": extra})
+    write_index(bench, tmp_path / "index.json")
+    loaded = load_index(tmp_path / "index.json")["seqA"]
+    assert loaded.extra_frame("high", 1)[0, 0].tolist() == [200, 200, 200]
+    with pytest.raises(KeyError, match="has no 'light' frames"):
+        loaded.extra_frame("light", 0)

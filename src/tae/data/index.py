@@ -5,7 +5,8 @@ Layout::
     {"format": "tae-index/1", "name": ..., "root": ..., "attribute_names": [...],
      "splits": {"train": [...], "test": [...]},
      "sequences": {"<seq>": {"video_dir", "init_rect", "img_names", "gt_rect", "attr",
-                             "split", "category", "attributes", "frame_size", "fps"}}}
+                             "split", "category", "attributes", "frame_size", "fps",
+                             "extra_frames": {"high": [...], "low2": [...], "light": [...]}}}}
 
 ``sequences`` is exactly a pysot-toolkit dataset JSON (``video_dir``, ``init_rect``, ``img_names``,
 ``gt_rect``, ``attr``) with extra keys; ``img_names`` are relative to ``root``. Missing boxes are
@@ -69,6 +70,9 @@ def index_dict(benchmark: Benchmark, root: str | None = None) -> dict[str, Any]:
             "attributes": {k: bool(v) for k, v in seq.attributes.items()},
             "frame_size": list(seq.frame_size) if seq.frame_size else None,
             "fps": float(seq.fps),
+            "extra_frames": {
+                k: [Path(os.path.relpath(p, base)).as_posix() for p in v] for k, v in sorted(seq.extra_frames.items())
+            },
         }
     return {
         "format": INDEX_FORMAT,
@@ -127,6 +131,9 @@ def load_index(path: str | Path) -> Benchmark:
             category=entry.get("category"),
             frame_size=tuple(size) if size else None,
             fps=float(entry.get("fps") or 30.0),
+            extra_frames={
+                k: tuple(safe_join(root, rel, path) for rel in v) for k, v in (entry.get("extra_frames") or {}).items()
+            },
         )
     return Benchmark(
         name=data["name"],

@@ -17,6 +17,9 @@ class Sequence:
 
     ``gt`` is ``(N, 4) float64`` in the ``tae.boxes`` convention, with NaN rows for frames
     without a box. ``frames`` are absolute paths in playback order; frames load lazily as RGB.
+    ``extra_frames`` maps a modality to per-frame paths aligned with ``frames``: ``high`` (the
+    paired normal-light frame), ``low2`` (a second independent low-light shot of the same frame)
+    and ``light`` (the light-distribution map), where a benchmark provides them (NightSynth).
     """
 
     name: str
@@ -26,13 +29,20 @@ class Sequence:
     category: str | None = None
     frame_size: tuple[int, int] | None = None  # (width, height)
     fps: float = 30.0
+    extra_frames: dict[str, tuple[Path, ...]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         gt = np.asarray(self.gt, dtype=np.float64).reshape(-1, 4)
         if len(gt) != len(self.frames):
             raise ValueError(f"sequence {self.name}: {len(self.frames)} frames but {len(gt)} boxes")
+        for modality, paths in self.extra_frames.items():
+            if len(paths) != len(self.frames):
+                raise ValueError(f"sequence {self.name}: {len(self.frames)} frames but {len(paths)} {modality} frames")
         object.__setattr__(self, "gt", gt)
         object.__setattr__(self, "frames", tuple(Path(p) for p in self.frames))
+        object.__setattr__(
+            self, "extra_frames", {k: tuple(Path(p) for p in v) for k, v in self.extra_frames.items()}
+        )
 
     def __len__(self) -> int:
         return len(self.frames)
@@ -45,6 +55,13 @@ class Sequence:
     def frame(self, index: int) -> np.ndarray:
         """Frame ``index`` as RGB ``uint8 (H, W, 3)``."""
         return read_frame(self.frames[index])
+
+    def extra_frame(self, modality: str, index: int) -> np.ndarray:
+        """Frame ``index`` of an extra modality (``high``, ``low2``, ``light``) as RGB uint8."""
+        if modality not in self.extra_frames:
+            have = ", ".join(sorted(self.extra_frames)) or "none"
+            raise KeyError(f"sequence {self.name} has no {modality!r} frames (has: {have})")
+        return read_frame(self.extra_frames[modality][index])
 
     def iter_frames(self) -> Iterator[np.ndarray]:
         """Frames in order, each decoded when reached."""
