@@ -37,10 +37,21 @@ class Enhancer(nn.Module):
     pad_multiple: ClassVar[int] = 1
     pad_mode: ClassVar[str] = "reflect"
     trainable: ClassVar[bool] = True
+    training_inputs: ClassVar[tuple[str, ...]] = ("low",)
+    """Batch keys the training loss needs: ``low`` (B,3,H,W night input in [0,1]), ``box`` (B,4
+    target box in crop pixels, NaN rows where none), ``high`` (paired normal-light image), ``low2``
+    (a second independent low-light shot of the same scene), ``light`` (light-distribution map)."""
+    training_recipe: ClassVar[dict[str, Any]] = {}
+    """The published optimiser settings: ``optimizer`` (adam | adamw), ``lr``, ``weight_decay``,
+    ``grad_clip``, ``batch_size``, ``epochs``, ``crop_size`` (and any method-specific keys)."""
 
     def enhance(self, x: torch.Tensor) -> torch.Tensor:
         """The method itself on a padded batch; returns the enhanced image (unclamped is fine)."""
         raise NotImplementedError
+
+    def training_loss(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """The method's published objective on a batch: ``{"loss": total, "<term>": value, ...}``."""
+        raise NotImplementedError(f"enhancer {self.name!r} is not trainable")
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if x.ndim != 4 or x.shape[1] != 3:
