@@ -7,9 +7,13 @@ when DVC runs a queued experiment in a temporary copy, so runs land in the real 
 
 from __future__ import annotations
 
+import hashlib
 import os
 import subprocess
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
 DEFAULT_EXPERIMENT = "tae"
 
@@ -70,3 +74,113 @@ def run_tags(**tags: str | None) -> dict[str, str]:
     }
     base.update({k: str(v) for k, v in tags.items() if v is not None})
     return {k: v for k, v in base.items() if v}
+
+
+def flatten(params: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Flatten nested mappings to ``a/b/c`` keys (lists become their string form)."""
+    out: dict[str, Any] = {}
+    for key, value in params.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            out.update(flatten(value, f"{name}/"))
+        else:
+            out[name] = value
+    return out
+
+
+def pipeline_key(params_file: str | Path | None = None) -> str:
+    """Identity of one pipeline run: ``$TAE_PIPELINE_RUN``, else a hash of git SHA, params and experiment.
+
+    Every stage process of one ``dvc repro`` / ``dvc exp run`` computes the same key, so their
+    child runs gather under one parent run.
+    """
+    env = os.environ.get("TAE_PIPELINE_RUN")
+    if env:
+        return env
+    digest = hashlib.sha1()
+    digest.update(git_sha().encode())
+    digest.update(os.environ.get("DVC_EXP_NAME", "").encode())
+    path = Path(params_file) if params_file else project_root() / "params.yaml"
+    if path.is_file():
+        digest.update(path.read_bytes())
+    return digest.hexdigest()[:12]
+
+
+def parent_run_id(client: Any, experiment_id: str, key: str) -> str:
+    """The id of the pipeline's parent run tagged ``tae.pipeline=<key>``, created when missing."""
+    found = client.search_runs([experiment_id], filter_string=f"tags.`tae.pipeline` = '{key}'", max_results=1)
+    if found:
+        return found[0].info.run_id
+    run = client.create_run(
+        experiment_id, run_name=f"pipeline-{key}", tags={**run_tags(), "tae.pipeline": key, "tae.kind": "pipeline"}
+    )
+    client.set_terminated(run.info.run_id)
+    return run.info.run_id
+
+
+@contextmanager
+def stage_run(
+    stage: str,
+    params: Mapping[str, Any] | None = None,
+    tags: Mapping[str, str | None] | None = None,
+    experiment: str = DEFAULT_EXPERIMENT,
+    run_name: str | None = None,
+) -> Iterator[StageRun]:
+    """An MLflow child run for one stage cell, nested under the pipeline's parent run.
+
+    Logs ``params`` (flattened) and the standard tags; the yielded ``StageRun`` logs metrics
+    and artifacts. The run is marked FAILED if the body raises.
+    """
+    from mlflow.tracking import MlflowClient
+
+    uri = tracking_uri()
+    client = MlflowClient(tracking_uri=uri)
+    experiment_id = ensure_experiment(experiment, uri)
+    parent = os.environ.get("TAE_PARENT_RUN_ID") or parent_run_id(client, experiment_id, pipeline_key())
+    all_tags = {**run_tags(**dict(tags or {})), "mlflow.parentRunId": parent, "dvc_stage": os.environ.get("DVC_STAGE") or stage}
+    run = client.create_run(experiment_id, run_name=run_name or stage, tags=all_tags)
+    handle = StageRun(client, run.info.run_id)
+    if params:
+        handle.log_params(params)
+    try:
+        yield handle
+    except BaseException:
+        client.set_terminated(run.info.run_id, status="FAILED")
+        raise
+    client.set_terminated(run.info.run_id)
+
+
+class StageRun:
+    """Logging handle of one MLflow run (metrics with ``/`` names, params, artifacts)."""
+
+    def __init__(self, client: Any, run_id: str) -> None:
+        self.client = client
+        self.run_id = run_id
+
+    def log_params(self, params: Mapping[str, Any]) -> None:
+        from mlflow.entities import Param
+
+        flat = [Param(k, str(v)[:6000]) for k, v in flatten(params).items()]
+        for i in range(0, len(flat), 100):
+            self.client.log_batch(self.run_id, params=flat[i : i + 100])
+
+    def log_metrics(self, metrics: Mapping[str, float], step: int = 0) -> None:
+        import time
+
+        from mlflow.entities import Metric
+
+        now = int(time.time() * 1000)
+        flat = [Metric(k, float(v), now, step) for k, v in flatten(metrics).items() if _is_number(v)]
+        for i in range(0, len(flat), 1000):
+            self.client.log_batch(self.run_id, metrics=flat[i : i + 1000])
+
+    def log_artifact(self, path: str | Path, artifact_path: str | None = None) -> None:
+        path = Path(path)
+        if path.is_dir():
+            self.client.log_artifacts(self.run_id, str(path), artifact_path)
+        elif path.is_file():
+            self.client.log_artifact(self.run_id, str(path), artifact_path)
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and value == value
