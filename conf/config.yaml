@@ -1,6 +1,8 @@
 # Root config: `tae <stage>` and `dvc exp run` compose this with the groups below.
 defaults:
   - _self_
+  - launcher: basic
+  - optional local: default
 
 seed: 0
 

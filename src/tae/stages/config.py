@@ -6,6 +6,11 @@ Three ways to run a stage, one ``run(cfg)`` behind them:
 * ``tae <stage> -m key=a,b ...``: a Hydra multirun through ``hydra.main`` (launchers, sweeps);
 * ``tae <stage> --params params.yaml [key=value ...]``: reads the DVC-composed ``params.yaml``
   (what ``dvc.yaml`` stages use, so ``dvc exp run -S`` takes effect).
+
+In ``--params`` mode a ``group=option`` override (e.g. ``enhancer=gamma`` in a matrix stage)
+selects, in order: the pipeline's own configured ``<group>s.<option>`` node in the params (so the
+pipeline can point ``enhancers.tae.weights`` at its trained checkpoint), else the group file
+``conf/<group>/<option>.yaml``; any other ``key=value`` is a plain dotted override.
 """
 
 from __future__ import annotations
@@ -44,10 +49,23 @@ def compose(overrides: list[str] | None = None, config_path: Path | None = None)
 
 
 def load_params(path: str | Path, overrides: list[str] | None = None) -> DictConfig:
-    """Read a composed ``params.yaml`` and apply ``key=value`` overrides (dotted keys)."""
+    """Read a composed ``params.yaml`` and apply overrides (group selections or dotted keys)."""
     cfg = OmegaConf.load(path)
-    if overrides:
-        cfg = OmegaConf.merge(cfg, OmegaConf.from_dotlist(list(overrides)))
+    dotted = []
+    for item in overrides or []:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ValueError(f"override {item!r} is not of the form key=value")
+        registry = cfg.get(f"{key}s") if "." not in key else None
+        group_file = config_dir() / key / f"{value}.yaml"
+        if isinstance(registry, DictConfig) and value in registry:
+            cfg[key] = registry[value]
+        elif "." not in key and group_file.is_file():
+            cfg[key] = OmegaConf.load(group_file)
+        else:
+            dotted.append(item)
+    if dotted:
+        cfg = OmegaConf.merge(cfg, OmegaConf.from_dotlist(dotted))
     OmegaConf.resolve(cfg)
     return cfg  # type: ignore[return-value]
 
