@@ -1,0 +1,1 @@
+"""Assembling the paper's tables and figures from evaluated results."""
