@@ -57,3 +57,37 @@ def total_variation_loss(a: torch.Tensor) -> torch.Tensor:
     h_tv = ((a[:, :, 1:, :] - a[:, :, :-1, :]) ** 2).sum()
     w_tv = ((a[:, :, :, 1:] - a[:, :, :, :-1]) ** 2).sum()
     return 2.0 * (h_tv / ((h - 1) * w) + w_tv / (h * (w - 1))) / b
+
+
+# Variants of the Zero-DCE terms in later methods' code, each under its own name because their
+# definitions (and so their published weights) differ from the ones above.
+
+
+def centre_weighted_exposure_loss(x: torch.Tensor, patch: int = 16, level: float = 0.6) -> torch.Tensor:
+    """DarkLighter ``L_cen``: exposure error of each patch scaled by ``log(e + distance to centre)``.
+
+    The official map is built for a 16x16 patch grid (256-px training images), with distances
+    ``min(i, n - 1 - i)`` per axis; the same rule gives a map for any grid, identical at 16x16.
+    The weight multiplies the difference before squaring, as in the code.
+    """
+    mean = F.avg_pool2d(x.mean(dim=1, keepdim=True), patch)
+    rows, cols = mean.shape[-2:]
+    dy = torch.minimum(torch.arange(rows), rows - 1 - torch.arange(rows)).to(torch.float64)
+    dx = torch.minimum(torch.arange(cols), cols - 1 - torch.arange(cols)).to(torch.float64)
+    weight = torch.log(torch.e + torch.sqrt(dy[:, None] ** 2 + dx[None, :] ** 2))
+    # The official map is float64 (numpy), which promotes the product; the mean is cast back.
+    return (((mean - level) * weight.to(mean.device)) ** 2).mean().to(x.dtype)
+
+
+def channel_energy_colour_loss(x: torch.Tensor) -> torch.Tensor:
+    """DarkLighter ``L_color``: squared differences of per-channel L2 norms over ``H*W``, batch mean."""
+    _, _, h, w = x.shape
+    n = torch.linalg.vector_norm(x, dim=(2, 3))
+    d = (n[:, 0] - n[:, 1]) ** 2 + (n[:, 0] - n[:, 2]) ** 2 + (n[:, 2] - n[:, 1]) ** 2
+    return (d / (h * w)).mean()
+
+
+def smooth_l1_exposure_loss(x: torch.Tensor, patch: int = 16, level: float = 0.6, scale: float = 1.5) -> torch.Tensor:
+    """LDEnhancer ``L_exp_k``: SmoothL1 (beta 1) between ``scale`` x patch luminance and ``level``."""
+    mean = F.avg_pool2d(x.mean(dim=1, keepdim=True), patch)
+    return F.smooth_l1_loss(scale * mean, torch.full_like(mean, level))
