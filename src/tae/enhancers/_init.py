@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import torch
 from torch import nn
 
 
@@ -12,8 +13,6 @@ def official_normal_init_(module: nn.Module, seed: int, class_name_parts: tuple[
     catches ``MultiheadAttention.out_proj`` (``NonDynamicallyQuantizableLinear``); biases keep
     their PyTorch defaults.
     """
-    import torch
-
     generator = torch.Generator().manual_seed(seed)
     for sub in module.modules():
         name = type(sub).__name__

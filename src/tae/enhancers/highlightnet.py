@@ -26,31 +26,23 @@ import torch.nn.functional as F
 from torch import nn
 
 from tae.enhancers._init import official_normal_init_
+from tae.enhancers._transformer import PostNormBlock
 from tae.enhancers.base import Enhancer, register
 from tae.losses.zero_reference import exposure_loss, spatial_consistency_loss, total_variation_loss
 
 _LOW, _HIGH = 0.000001, 0.999999  # the official clip of v before the power
 
 
-class TF(nn.Module):
-    """The official one-layer post-norm transformer encoder (``norm0`` is declared but unused)."""
+class TF(PostNormBlock):
+    """The official one-layer encoder: self-attention (``norm0`` is declared but unused)."""
 
     def __init__(self, d_model: int = 16, nhead: int = 8, dim_feedforward: int = 128, dropout: float = 0.1) -> None:
-        super().__init__()
-        self.self_attn = nn.MultiheadAttention(d_model, nhead, dropout=dropout)
-        self.linear1 = nn.Linear(d_model, dim_feedforward)
-        self.dropout = nn.Dropout(dropout)
-        self.linear2 = nn.Linear(dim_feedforward, d_model)
+        super().__init__(d_model, nhead, dim_feedforward, dropout, attn_name="self_attn")
         self.norm0 = nn.LayerNorm(d_model)
-        self.norm1 = nn.LayerNorm(d_model)
-        self.norm2 = nn.LayerNorm(d_model)
-        self.dropout1 = nn.Dropout(dropout)
-        self.dropout2 = nn.Dropout(dropout)
 
     def forward(self, src: torch.Tensor) -> torch.Tensor:
         """``src`` is (tokens, batch, d_model)."""
-        src = self.norm1(src + self.dropout1(self.self_attn(src, src, src)[0]))
-        return self.norm2(src + self.dropout2(self.linear2(self.dropout(F.relu(self.linear1(src))))))
+        return self.block(src, src, src, residual=src)
 
 
 @register("highlightnet")

@@ -26,6 +26,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from tae.enhancers._transformer import PostNormBlock
 from tae.enhancers.base import Enhancer, register
 from tae.losses.zero_reference import (
     colour_constancy_loss,
@@ -78,23 +79,14 @@ class UpSampleNet(nn.Module):
         return self.u4(self.u3(self.u2(self.u1(x))))
 
 
-class Attention(nn.Module):
-    """Post-norm cross-attention: query ``tgt + pos_q``, key ``memory + pos_k``, value ``memory``."""
+class Attention(PostNormBlock):
+    """Cross-attention: query ``tgt + pos_q``, key ``memory + pos_k``, value ``memory``."""
 
     def __init__(self, d_model: int = 8, nhead: int = 8, dim_feedforward: int = 64, dropout: float = 0.3) -> None:
-        super().__init__()
-        self.multihead_attn = nn.MultiheadAttention(d_model, nhead, dropout=dropout)
-        self.linear1 = nn.Linear(d_model, dim_feedforward)
-        self.dropout = nn.Dropout(dropout)
-        self.linear2 = nn.Linear(dim_feedforward, d_model)
-        self.norm1 = nn.LayerNorm(d_model)
-        self.norm2 = nn.LayerNorm(d_model)
-        self.dropout1 = nn.Dropout(dropout)
-        self.dropout2 = nn.Dropout(dropout)
+        super().__init__(d_model, nhead, dim_feedforward, dropout, attn_name="multihead_attn")
 
     def forward(self, tgt: torch.Tensor, memory: torch.Tensor, pos_q: torch.Tensor, pos_k: torch.Tensor) -> torch.Tensor:
-        tgt = self.norm1(tgt + self.dropout1(self.multihead_attn(tgt + pos_q, memory + pos_k, memory)[0]))
-        return self.norm2(tgt + self.dropout2(self.linear2(self.dropout(F.relu(self.linear1(tgt))))))
+        return self.block(tgt + pos_q, memory + pos_k, memory, residual=tgt)
 
 
 class CrossAttention(nn.Module):
