@@ -269,10 +269,32 @@ def test_highlightnet_global_branch_gradient_flag():
         assert all(g == expect for g in got), (fix, got)
 
 
+@pytest.mark.parametrize("name", sorted(FIXTURES))
+def test_initial_weights_follow_the_seed_only(name):
+    torch.manual_seed(123)
+    a = load_enhancer(name, seed=5).state_dict()
+    torch.manual_seed(456)
+    b, c = load_enhancer(name, seed=5).state_dict(), load_enhancer(name, seed=6).state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    assert not all(torch.equal(a[k], c[k]) for k in a)
+
+
 def test_highlightnet_defaults_to_official_init():
-    a, b = load_enhancer("highlightnet", seed=5), load_enhancer("highlightnet", seed=5)
-    torch.testing.assert_close(a.F.weight, b.F.weight)
+    a = load_enhancer("highlightnet", seed=5)
     assert abs(a.F.weight.std().item() - 0.02) < 0.002 and abs(a.TF.linear1.weight.std().item() - 0.02) < 0.003
+
+
+@pytest.mark.parametrize("name", sorted(FIXTURES))
+def test_hydra_config_instantiates(name):
+    from hydra.utils import instantiate
+    from omegaconf import OmegaConf
+
+    from conftest import REPO_ROOT
+
+    cfg = OmegaConf.load(REPO_ROOT / "conf" / "enhancer" / f"{name}.yaml")
+    assert cfg.name == name and cfg.weights is None
+    model = instantiate(cfg)
+    assert type(model).name == name and model.param_count == PARAMS[name]
 
 
 def test_darklighter_vgg16_perceptual_term(tmp_path):

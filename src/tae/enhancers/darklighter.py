@@ -17,7 +17,7 @@ from typing import Any, ClassVar
 import torch
 from torch import nn
 
-from tae.enhancers._init import official_normal_init_
+from tae.enhancers._init import official_normal_init_, seeded_construction
 from tae.enhancers.base import CheckpointError, Enhancer, load_state_strict, read_checkpoint, register
 from tae.losses.structure import structure_loss
 from tae.losses.zero_reference import (
@@ -86,13 +86,14 @@ class DarkLighter(Enhancer):
             raise ValueError("darklighter: perceptual='vgg16' needs vgg16_weights (a torchvision vgg16 state dict file)")
         self.relu = nn.ReLU(inplace=True)
         f = 32
-        self.e_conv1 = nn.Conv2d(3, f, 3, 1, 1)
-        self.e_conv2 = nn.Conv2d(f, f, 3, 1, 1)
-        self.e_conv3 = nn.Conv2d(2 * f, f, 3, 1, 1)
-        self.e_conv4 = nn.Conv2d(2 * f, f, 3, 1, 1)
-        self.e_conv5 = nn.Conv2d(2 * f, f, 3, 1, 1)
-        self.e_conv7 = nn.Conv2d(2 * f, 8, 3, 1, 1)  # illumination maps (the official code has no e_conv6)
-        self.e_conv8 = nn.Conv2d(2 * f, 8, 3, 1, 1)  # noise maps
+        with seeded_construction(seed):
+            self.e_conv1 = nn.Conv2d(3, f, 3, 1, 1)
+            self.e_conv2 = nn.Conv2d(f, f, 3, 1, 1)
+            self.e_conv3 = nn.Conv2d(2 * f, f, 3, 1, 1)
+            self.e_conv4 = nn.Conv2d(2 * f, f, 3, 1, 1)
+            self.e_conv5 = nn.Conv2d(2 * f, f, 3, 1, 1)
+            self.e_conv7 = nn.Conv2d(2 * f, 8, 3, 1, 1)  # illumination maps (the official code has no e_conv6)
+            self.e_conv8 = nn.Conv2d(2 * f, 8, 3, 1, 1)  # noise maps
         official_normal_init_(self, seed, ("Conv",))
         self.perceptual = perceptual
         self.structure_weight = structure_weight

@@ -26,6 +26,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from tae.enhancers._init import seeded_construction
 from tae.enhancers._transformer import PostNormBlock
 from tae.enhancers.base import Enhancer, register
 from tae.losses.zero_reference import (
@@ -155,8 +156,7 @@ class LDEnhancer(Enhancer):
             raise ValueError(f"ldenhancer: pad_multiple must be >= 1, got {pad_multiple}")
         self.pad_multiple = pad_multiple
         # The official training uses PyTorch's default initialisation; seed it explicitly.
-        with torch.random.fork_rng(devices=[]):
-            torch.manual_seed(seed)
+        with seeded_construction(seed):
             self.downsamplenet = DownSampleNet()
             self.upsamplenet_light = UpSampleNet()
             self.upsamplenet_content = UpSampleNet()
