@@ -142,7 +142,6 @@ class LDEnhancer(Enhancer):
     NAT_J reference image, against which the spatial-consistency term is taken).
     """
 
-    pad_mode: ClassVar[str] = "reflect"
     training_inputs: ClassVar[tuple[str, ...]] = ("low", "light", "high")
     training_recipe: ClassVar[dict[str, Any]] = {
         "optimizer": "adamw", "lr": 1e-6, "weight_decay": 1e-4, "grad_clip": 0.1,
