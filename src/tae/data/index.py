@@ -84,12 +84,19 @@ def index_dict(benchmark: Benchmark, root: str | None = None) -> dict[str, Any]:
     }
 
 
-def write_json_atomic(path: str | Path, data: Any) -> None:
-    """Write ``data`` as indented, key-stable JSON via a temp file and rename."""
+def write_json_atomic(path: str | Path, data: Any, allow_nan: bool = False) -> None:
+    """Write ``data`` as indented, key-stable JSON via a temp file and rename.
+
+    ``allow_nan`` writes NaN as the ``NaN`` literal (what pysot-toolkit JSON files hold)."""
+    write_text_atomic(path, json.dumps(data, indent=1, allow_nan=allow_nan) + "\n")
+
+
+def write_text_atomic(path: str | Path, text: str) -> None:
+    """Write a UTF-8 text file via a temp file and rename (never a partial file)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(data, indent=1, allow_nan=False) + "\n", encoding="utf-8")
+    tmp.write_text(text, encoding="utf-8")
     tmp.replace(path)
 
 

@@ -1,0 +1,5 @@
+# OTB-style sequence folders: <seq>/img/0001.jpg + <seq>/groundtruth_rect.txt (comma, tab or space).
+name: otb
+format: sequence_folders
+root: data/raw/OTB100
+default_split: test

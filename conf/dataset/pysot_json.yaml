@@ -1,0 +1,8 @@
+# A pysot-toolkit dataset JSON (video_dir, init_rect, img_names, gt_rect, attr[, absent]) whose
+# img_names are relative to `root` (or to root/<image_root>). `json` defaults to <root>/<name>.json,
+# else the root's only .json file; a relative `json` is relative to `root`.
+name: pysot
+format: pysot_json
+root: data/raw/pysot
+json: null
+image_root: ""

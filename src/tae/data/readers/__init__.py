@@ -1,0 +1,94 @@
+"""Benchmark readers: one registry from a format name to a reader returning a ``Benchmark``.
+
+``read_benchmark("uavdark135", root="/data/UAVDark135")`` reads a benchmark; every reader takes
+``root`` plus its own options as keyword arguments (the keys of ``conf/dataset/<name>.yaml`` other
+than ``name``, ``format`` and ``root``). A registry value may be the string ``"module:function"``,
+imported only when that format is asked for (NightSynth's generator is heavy).
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from typing import Any
+
+from tae.data.readers.common import (
+    Annotation,
+    ReadReport,
+    collect_report,
+    data_warning,
+    read_annotation,
+    read_attribute_file,
+)
+from tae.data.readers.darksot import DARKSOT_ATTRIBUTES, DARKSOT_CLASSES, PUBLISHED_COUNTS, read_darksot
+from tae.data.readers.layout import (
+    NAT2021_ATTRIBUTES,
+    UAV123_ATTRIBUTES,
+    UAVDARK135_ATTRIBUTES,
+    read_darktrack2021,
+    read_layout,
+    read_nat2021,
+    read_nat2021l,
+    read_probed,
+    read_sequence_folders,
+    read_uavdark135,
+)
+from tae.data.readers.pysot_json import read_pysot_json, write_pysot_json
+from tae.data.sequence import Benchmark
+
+READERS: dict[str, Callable[..., Benchmark] | str] = {
+    "uavdark135": read_uavdark135,
+    "darktrack2021": read_darktrack2021,
+    "nat2021": read_nat2021,
+    "nat2021l": read_nat2021l,
+    "sequence_folders": read_sequence_folders,
+    "pysot_json": read_pysot_json,
+    "darksot": read_darksot,
+    "layout": read_layout,
+    "nightsynth": "tae.data.nightsynth:build_benchmark",
+}
+
+
+def get_reader(format: str) -> Callable[..., Benchmark]:
+    """The reader callable registered for ``format`` (importing a lazy ``module:function`` entry)."""
+    if format not in READERS:
+        raise KeyError(f"unknown dataset format {format!r}; known: {', '.join(sorted(READERS))}")
+    reader = READERS[format]
+    if isinstance(reader, str):
+        module, _, attr = reader.partition(":")
+        reader = getattr(importlib.import_module(module), attr)
+    return reader
+
+
+def read_benchmark(format: str, **options: Any) -> Benchmark:
+    """Read a benchmark with the reader registered for ``format``; ``options`` include ``root``."""
+    return get_reader(format)(**options)
+
+
+__all__ = [
+    "Annotation",
+    "DARKSOT_ATTRIBUTES",
+    "DARKSOT_CLASSES",
+    "NAT2021_ATTRIBUTES",
+    "PUBLISHED_COUNTS",
+    "READERS",
+    "ReadReport",
+    "UAV123_ATTRIBUTES",
+    "UAVDARK135_ATTRIBUTES",
+    "collect_report",
+    "data_warning",
+    "get_reader",
+    "read_annotation",
+    "read_attribute_file",
+    "read_benchmark",
+    "read_darksot",
+    "read_darktrack2021",
+    "read_layout",
+    "read_nat2021",
+    "read_nat2021l",
+    "read_probed",
+    "read_pysot_json",
+    "read_sequence_folders",
+    "read_uavdark135",
+    "write_pysot_json",
+]

@@ -1,0 +1,339 @@
+"""What every reader shares: the annotation parser, the attribute-file parser, split and category
+files, the report of warnings and counts, and the assembly of a ``Sequence`` from its parts.
+
+Annotation rules (all formats): values are separated by ``,``, spaces or tabs; empty trailing lines
+are ignored; ``nan`` (any case) means no box; rows with ``w <= 0`` or ``h <= 0`` (all-zero rows
+included) mean no box and are counted in the report; values are kept as written (no +-1 shift).
+"""
+
+from __future__ import annotations
+
+import logging
+import re
+from collections.abc import Iterator, Mapping, Sequence as SequenceOf
+from contextlib import contextmanager
+from contextvars import ContextVar
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+from tae.boxes import valid_mask, xyxy_to_xywh
+from tae.data.frames import image_size
+from tae.data.sequence import Sequence
+from tae.errors import DataFormatError
+
+log = logging.getLogger("tae.data.readers")
+
+AnnotationFormat = Literal["xywh", "xyxy", "darklabel"]
+"""``xywh``: one ``x,y,w,h`` row per frame. ``xyxy``: one ``x1,y1,x2,y2`` row per frame.
+``darklabel``: a DarkLabel export, rows ``frame,class,id,x,y,w,h`` (frame: a number counted from
+``first_frame``, or an image file name); frames without a row have no box."""
+
+_SEPARATORS = re.compile(r"[,\s]+")
+
+
+# --------------------------------------------------------------------------- report
+
+
+@dataclass
+class ReadReport:
+    """Warnings and counts gathered while a benchmark is read (for the validation report)."""
+
+    warnings: list[str] = field(default_factory=list)
+    nonpositive_rows: dict[str, int] = field(default_factory=dict)  # sequence -> rows with w<=0 or h<=0
+    truncated: dict[str, tuple[int, int]] = field(default_factory=dict)  # sequence -> (frames, boxes)
+
+
+_REPORT: ContextVar[ReadReport | None] = ContextVar("tae_read_report", default=None)
+
+
+@contextmanager
+def collect_report() -> Iterator[ReadReport]:
+    """Collect the warnings and counts of every reader called inside the ``with`` block."""
+    report = ReadReport()
+    token = _REPORT.set(report)
+    try:
+        yield report
+    finally:
+        _REPORT.reset(token)
+
+
+def data_warning(message: str) -> None:
+    """Log a data warning and add it to the report being collected, if any."""
+    log.warning(message)
+    report = _REPORT.get()
+    if report is not None:
+        report.warnings.append(message)
+
+
+# --------------------------------------------------------------------------- text files
+
+
+def _text_lines(path: Path) -> list[str]:
+    """Lines of a text file without trailing empty lines; a clear error when it is not text."""
+    try:
+        text = path.read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise DataFormatError(path, "file does not exist") from None
+    except UnicodeDecodeError:
+        raise DataFormatError(path, "not a UTF-8 text file") from None
+    lines = text.splitlines()
+    while lines and not lines[-1].strip():
+        lines.pop()
+    return lines
+
+
+def _rows(path: Path, expected: str) -> Iterator[tuple[int, list[str]]]:
+    """``(line number, fields)`` per line; an empty line before the end is an error."""
+    for number, line in enumerate(_text_lines(path), start=1):
+        stripped = line.strip()
+        if not stripped:
+            raise DataFormatError(path, f"empty line inside the file (expected {expected})", line=number)
+        yield number, _SEPARATORS.split(stripped)
+
+
+def _number(token: str, path: Path, line: int, column: int, expected: str) -> float:
+    try:
+        return float(token)
+    except ValueError:
+        raise DataFormatError(path, f"field {column} {token!r} is not a number (expected {expected})", line=line) from None
+
+
+@dataclass(frozen=True)
+class Annotation:
+    """Boxes read from one file: ``(N, 4)`` xywh with NaN rows, and the rows that had w<=0 or h<=0."""
+
+    path: Path
+    boxes: np.ndarray
+    nonpositive_rows: tuple[int, ...]
+
+
+def read_annotation(
+    path: str | Path,
+    format: AnnotationFormat = "xywh",
+    frames: SequenceOf[Path] = (),
+    object_id: str | None = None,
+    first_frame: int = 0,
+) -> Annotation:
+    """Parse one annotation file (see the module docstring for the rules shared by all formats).
+
+    ``frames`` (the sequence's frame paths) is needed by ``darklabel``, whose rows name frames;
+    ``object_id`` picks one object of a multi-object DarkLabel file; ``first_frame`` is the number
+    of the first frame in DarkLabel's frame column (DarkLabel counts from 0).
+    """
+    path = Path(path)
+    if format == "darklabel":
+        boxes = _read_darklabel(path, frames, object_id, first_frame)
+    elif format in ("xywh", "xyxy"):
+        expected = "4 values x,y,w,h" if format == "xywh" else "4 values x1,y1,x2,y2"
+        values = []
+        for line, fields in _rows(path, expected):
+            if len(fields) != 4:
+                raise DataFormatError(path, f"expected {expected}, got {len(fields)} values", line=line)
+            values.append([_number(t, path, line, i + 1, expected) for i, t in enumerate(fields)])
+        boxes = np.array(values, dtype=np.float64).reshape(-1, 4)
+        if format == "xyxy":
+            boxes = xyxy_to_xywh(boxes)
+    else:
+        raise ValueError(f"unknown annotation format {format!r}; expected xywh, xyxy or darklabel")
+    return make_annotation(path, boxes)
+
+
+def make_annotation(path: Path, boxes: np.ndarray) -> Annotation:
+    """Apply the no-box rules to parsed ``x,y,w,h`` rows: non-finite or w/h <= 0 rows become NaN."""
+    if len(boxes) == 0:
+        raise DataFormatError(path, "annotation holds no boxes")
+    boxes = np.array(boxes, dtype=np.float64).reshape(-1, 4)
+    finite = np.isfinite(boxes).all(axis=1)
+    nonpositive = finite & ~valid_mask(boxes, "wh_positive")
+    boxes[~finite | nonpositive] = np.nan
+    return Annotation(path, boxes, tuple(int(i) for i in np.flatnonzero(nonpositive)))
+
+
+def _read_darklabel(
+    path: Path, frames: SequenceOf[Path], object_id: str | None, first_frame: int
+) -> np.ndarray:
+    expected = "frame,class,id,x,y,w,h"
+    if not frames:
+        raise ValueError("darklabel annotations need the sequence's frames")
+    by_name = {p.name: i for i, p in enumerate(frames)} | {p.stem: i for i, p in enumerate(frames)}
+    rows = []
+    for line, fields in _rows(path, expected):
+        if len(fields) < 7:
+            raise DataFormatError(path, f"expected 7 values {expected}, got {len(fields)}", line=line)
+        rows.append((line, fields))
+    ids = sorted({fields[2] for _, fields in rows})
+    if object_id is None and len(ids) > 1:
+        raise DataFormatError(path, f"holds several object ids ({', '.join(ids)}); choose one with object_id")
+    boxes = np.full((len(frames), 4), np.nan)
+    seen: dict[int, int] = {}
+    for line, fields in rows:
+        frame, oid = fields[0], fields[2]
+        if object_id is not None and oid != str(object_id):
+            continue
+        if frame.lstrip("-").isdigit():
+            index = int(frame) - first_frame
+        elif frame in by_name:
+            index = by_name[frame]
+        else:
+            raise DataFormatError(path, f"frame {frame!r} is neither a frame number nor a frame file name", line=line)
+        if not 0 <= index < len(frames):
+            raise DataFormatError(
+                path, f"frame {frame} is outside the sequence's {len(frames)} frames (first frame {first_frame})", line=line
+            )
+        if index in seen:
+            raise DataFormatError(path, f"frame {frame} has a second box (first on line {seen[index]})", line=line)
+        seen[index] = line
+        boxes[index] = [_number(t, path, line, i + 4, expected) for i, t in enumerate(fields[3:7])]
+    if not seen:
+        raise DataFormatError(path, f"no rows for object id {object_id!r}" if object_id is not None else "no rows")
+    return boxes
+
+
+def read_attribute_file(path: str | Path, names: SequenceOf[str]) -> dict[str, bool]:
+    """A per-sequence attribute file: one row of 0/1 flags in the order of ``names``.
+
+    The row may use ``,``, spaces or tabs; a file holding a single ``0``/``1`` character (as
+    UAVDark70's LAI files do) serves a one-name list.
+    """
+    path = Path(path)
+    expected = f"one row of {len(names)} 0/1 flags ({', '.join(names)})"
+    rows = list(_rows(path, expected))
+    if len(rows) != 1:
+        raise DataFormatError(path, f"expected {expected}, got {len(rows)} rows")
+    line, fields = rows[0]
+    if len(fields) != len(names):
+        raise DataFormatError(path, f"expected {expected}, got {len(fields)} values", line=line)
+    flags = [_number(t, path, line, i + 1, expected) for i, t in enumerate(fields)]
+    if any(v not in (0.0, 1.0) for v in flags):
+        raise DataFormatError(path, f"flags must be 0 or 1 (expected {expected})", line=line)
+    return {name: bool(v) for name, v in zip(names, flags)}
+
+
+def read_name_list(path: str | Path) -> list[str]:
+    """A split list: sequence names separated by newlines, commas, spaces or tabs."""
+    return [name for _, fields in _rows(Path(path), "sequence names") for name in fields if name]
+
+
+def read_name_map(path: str | Path) -> dict[str, str]:
+    """A ``sequence category`` map: two fields per line (``,``, spaces or tabs between them)."""
+    path = Path(path)
+    mapping: dict[str, str] = {}
+    for line, fields in _rows(path, "two fields: sequence,category"):
+        if len(fields) != 2:
+            raise DataFormatError(path, f"expected two fields sequence,category, got {len(fields)}", line=line)
+        if fields[0] in mapping:
+            raise DataFormatError(path, f"sequence {fields[0]!r} is mapped twice", line=line)
+        mapping[fields[0]] = fields[1]
+    return mapping
+
+
+def resolve_file(root: Path, value: str | Path) -> Path:
+    """A list or map file named in a config: relative paths are relative to the benchmark root."""
+    path = Path(value).expanduser()
+    return path if path.is_absolute() else root / path
+
+
+# --------------------------------------------------------------------------- splits and categories
+
+
+def resolve_splits(
+    root: Path,
+    splits: Mapping[str, str | SequenceOf[str]] | None,
+    names: SequenceOf[str],
+    default_split: str | None = None,
+) -> dict[str, list[str]]:
+    """Split name -> sequence names, each given as a list file (relative to ``root``) or a list;
+    sequences in no split join ``default_split`` when one is given (``test`` for test-only benchmarks)."""
+    known = set(names)
+    result: dict[str, list[str]] = {}
+    owner: dict[str, str] = {}
+    for split, value in (splits or {}).items():
+        if isinstance(value, (str, Path)):
+            source: str | Path = resolve_file(root, value)
+            members = read_name_list(source)
+        else:
+            source, members = f"split {split!r} of the dataset config", [str(v) for v in value]
+        for name in members:
+            if name not in known:
+                raise DataFormatError(source, f"split {split!r} names sequence {name!r}, which the benchmark does not have")
+            if name in owner:
+                raise DataFormatError(source, f"sequence {name!r} is in split {split!r} and in split {owner[name]!r}")
+            owner[name] = split
+        result[str(split)] = sorted(members)
+    rest = sorted(known - set(owner))
+    if default_split is not None and rest:
+        result[default_split] = sorted(result.get(default_split, []) + rest)
+    return result
+
+
+def resolve_categories(
+    root: Path,
+    names: SequenceOf[str],
+    categories: str | Mapping[str, str] | None = None,
+    category_pattern: str | None = None,
+) -> dict[str, str | None]:
+    """Sequence -> category, from a map (file relative to ``root``, or a mapping) or a name regex.
+
+    ``category_pattern`` is a regular expression whose first group is the category, matched
+    against the sequence name (e.g. ``^([a-z]+)_\\d+$`` for DarkTrack2021's ``car_12``).
+    """
+    mapping: dict[str, str] = {}
+    if isinstance(categories, (str, Path)):
+        source = resolve_file(root, categories)
+        mapping = read_name_map(source)
+        unknown = sorted(set(mapping) - set(names))
+        if unknown:
+            raise DataFormatError(source, f"maps sequences the benchmark does not have: {', '.join(unknown[:5])}")
+    elif categories:
+        mapping = {str(k): str(v) for k, v in categories.items()}
+    pattern = re.compile(category_pattern) if category_pattern else None
+    result: dict[str, str | None] = {}
+    for name in names:
+        if name in mapping:
+            result[name] = mapping[name]
+        elif pattern is not None and (match := pattern.search(name)):
+            result[name] = match.group(1)
+        else:
+            result[name] = None
+    return result
+
+
+# --------------------------------------------------------------------------- sequences
+
+
+def build_sequence(
+    name: str,
+    frames: SequenceOf[Path],
+    annotation: Annotation,
+    attributes: Mapping[str, bool] | None = None,
+    category: str | None = None,
+    fps: float = 30.0,
+) -> Sequence:
+    """A ``Sequence`` from listed frames and parsed boxes: counts w/h<=0 rows, warns and truncates
+    on a frame/box count mismatch, and reads the frame size from the first frame's header."""
+    report = _REPORT.get()
+    boxes = annotation.boxes
+    keep = min(len(frames), len(boxes))
+    nonpositive = sum(1 for row in annotation.nonpositive_rows if row < keep)
+    if nonpositive and report is not None:
+        report.nonpositive_rows[name] = nonpositive
+    if len(frames) != len(boxes):
+        data_warning(
+            f"{name}: {len(frames)} frames in {Path(frames[0]).parent} but {len(boxes)} boxes in "
+            f"{annotation.path}; truncating to {keep}"
+        )
+        if report is not None:
+            report.truncated[name] = (len(frames), len(boxes))
+        frames, boxes = frames[:keep], boxes[:keep]
+    return Sequence(
+        name=name,
+        frames=tuple(frames),
+        gt=boxes,
+        attributes=dict(attributes or {}),
+        category=category,
+        frame_size=image_size(frames[0]),
+        fps=float(fps),
+    )

@@ -1,0 +1,394 @@
+import json
+import logging
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import layouts
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from tae.data import load_index, write_index
+from tae.data.readers import (
+    READERS,
+    collect_report,
+    get_reader,
+    read_annotation,
+    read_attribute_file,
+    read_benchmark,
+    write_pysot_json,
+)
+from tae.errors import DataFormatError
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+
+
+# ------------------------------------------------------------------ annotation parser
+
+
+def test_annotation_delimiters_nan_and_trailing_lines(tmp_path):
+    path = tmp_path / "a.txt"
+    path.write_text("1,2,3,4\n5 6\t7 8\n9\t10\t11\t12\nnan,NaN,NAN,nan\n1.5, 2.5, 3, 4\n\n  \n")
+    ann = read_annotation(path)
+    assert ann.boxes.shape == (5, 4)
+    np.testing.assert_array_equal(ann.boxes[1], [5, 6, 7, 8])
+    assert np.isnan(ann.boxes[3]).all() and ann.nonpositive_rows == ()
+    np.testing.assert_array_equal(ann.boxes[4], [1.5, 2.5, 3, 4])
+
+
+def test_nonpositive_rows_have_no_box_and_are_counted(tmp_path):
+    path = layouts.annotation(tmp_path / "a.txt", np.array([[1, 2, 3, 4], [0, 0, 0, 0], [5, 5, -1, 3], [5, 5, 3, 0]]))
+    ann = read_annotation(path)
+    assert ann.nonpositive_rows == (1, 2, 3)
+    assert np.isnan(ann.boxes[1:]).all() and np.isfinite(ann.boxes[0]).all()
+
+
+def test_xyxy_format(tmp_path):
+    path = tmp_path / "a.txt"
+    path.write_text("10,20,15,30\n3,3,3,9\n")
+    ann = read_annotation(path, "xyxy")
+    np.testing.assert_array_equal(ann.boxes[0], [10, 20, 5, 10])
+    assert np.isnan(ann.boxes[1]).all() and ann.nonpositive_rows == (1,)
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("1,2,3,4\n1,2,x,4\n", r"a.txt:2: field 3 'x' is not a number \(expected 4 values x,y,w,h\)"),
+        ("1,2,3,4\n1,2,3\n", r"a.txt:2: expected 4 values x,y,w,h, got 3 values"),
+        ("1,2,3,4,5\n", r"a.txt:1: expected 4 values x,y,w,h, got 5 values"),
+        ("1,2,3,4\n\n1,2,3,4\n", r"a.txt:2: empty line inside the file"),
+        ("\n\n", r"a.txt: annotation holds no boxes"),
+    ],
+)
+def test_annotation_errors_name_file_and_line(tmp_path, text, message):
+    path = tmp_path / "a.txt"
+    path.write_text(text)
+    with pytest.raises(DataFormatError, match=message):
+        read_annotation(path)
+
+
+def test_annotation_not_text(tmp_path):
+    path = tmp_path / "a.txt"
+    path.write_bytes(b"\xff\xfe\x00\x81")
+    with pytest.raises(DataFormatError, match="a.txt: not a UTF-8 text file"):
+        read_annotation(path)
+
+
+finite_box = st.lists(st.floats(-1e4, 1e4, allow_nan=False, width=32), min_size=4, max_size=4)
+
+
+@settings(max_examples=50, deadline=None)
+@given(rows=st.lists(st.one_of(finite_box, st.just([float("nan")] * 4)), min_size=1, max_size=20),
+       sep=st.sampled_from([",", " ", "\t", ", ", " \t"]))
+def test_annotation_round_trip_property(tmp_path_factory, rows, sep):
+    path = tmp_path_factory.mktemp("ann") / "a.txt"
+    path.write_text("\n".join(sep.join(repr(float(v)) for v in row) for row in rows) + "\n")
+    ann = read_annotation(path)
+    expected = np.array(rows, dtype=float)
+    bad = ~(np.isfinite(expected).all(1) & (expected[:, 2] > 0) & (expected[:, 3] > 0))
+    expected[bad] = np.nan
+    np.testing.assert_array_equal(ann.boxes, expected)
+    assert len(ann.nonpositive_rows) == int((np.isfinite(np.array(rows)).all(1) & bad).sum())
+
+
+def test_darklabel_export(tmp_path):
+    frames = layouts.frames(tmp_path / "img", 4, digits=4)
+    path = tmp_path / "dl.txt"
+    path.write_text("0,car,1,10,11,5,6\n2,car,1,12,13,5,6\n0,car,2,1,1,1,1\n")
+    with pytest.raises(DataFormatError, match="several object ids \\(1, 2\\); choose one with object_id"):
+        read_annotation(path, "darklabel", frames)
+    ann = read_annotation(path, "darklabel", frames, object_id="1")
+    np.testing.assert_array_equal(ann.boxes[[0, 2]], [[10, 11, 5, 6], [12, 13, 5, 6]])
+    assert np.isnan(ann.boxes[[1, 3]]).all()
+    path.write_text("0002.jpg,car,1,10,11,5,6\n")
+    assert np.isfinite(read_annotation(path, "darklabel", frames).boxes[1]).all()
+    path.write_text("4,car,1,10,11,5,6\n")
+    with pytest.raises(DataFormatError, match=r"dl.txt:1: frame 4 is outside the sequence's 4 frames"):
+        read_annotation(path, "darklabel", frames)
+    path.write_text("1,car,1,10,11,5,6\n")
+    assert np.isfinite(read_annotation(path, "darklabel", frames, first_frame=1).boxes[0]).all()
+
+
+def test_attribute_files(tmp_path):
+    names = ("VC", "FM", "LR", "OCC", "IV")
+    path = layouts.attributes(tmp_path / "a.txt", [1, 0, 0, 1, 0], sep="\t")
+    assert read_attribute_file(path, names) == {"VC": True, "FM": False, "LR": False, "OCC": True, "IV": False}
+    path.write_text("1")  # UAVDark70 LAI style: one character, no newline
+    assert read_attribute_file(path, ["LAI"]) == {"LAI": True}
+    path.write_text("1,0,1\n")
+    with pytest.raises(DataFormatError, match=r"a.txt:1: expected one row of 5 0/1 flags \(VC, FM, LR, OCC, IV\), got 3"):
+        read_attribute_file(path, names)
+    path.write_text("1,0,2,0,0\n")
+    with pytest.raises(DataFormatError, match="a.txt:1: flags must be 0 or 1"):
+        read_attribute_file(path, names)
+    path.write_text("1,0,1,0,0\n1,0,1,0,0\n")
+    with pytest.raises(DataFormatError, match="got 2 rows"):
+        read_attribute_file(path, names)
+
+
+# ------------------------------------------------------------------ benchmark layouts
+
+
+@pytest.mark.parametrize("variant", ["A", "B"])
+@pytest.mark.parametrize("nest", [True, False])
+def test_uavdark135_both_layouts(tmp_path, variant, nest):
+    root = layouts.uavdark135(tmp_path, variant, nest)
+    bench = read_benchmark("uavdark135", root=root)
+    assert list(bench.sequences) == ["car1", "person3_1"] and bench.splits == {"test": ["car1", "person3_1"]}
+    car = bench["car1"]
+    assert len(car) == 4 and car.frames[0].name == "00001.jpg" and car.frame_size == layouts.SIZE
+    np.testing.assert_array_equal(car.gt, layouts.boxes(4))
+    assert bench.attribute_names == ("VC", "FM", "LR", "OCC", "IV")
+    assert bench["person3_1"].attribute_names == ["VC", "LR", "IV"]
+    expected_root = tmp_path / "UAVDark135_TSP_out" if nest else tmp_path
+    assert bench.root == expected_root
+
+
+def test_uavdark135_prefers_anno_revise(tmp_path):
+    root = layouts.uavdark135(tmp_path, "A", with_att=False)
+    layouts.annotation(root / "UAVDark135_TSP_out" / "anno" / "car1.txt", layouts.boxes(4, 100))
+    bench = read_benchmark("uavdark135", root=root)
+    np.testing.assert_array_equal(bench["car1"].gt, layouts.boxes(4))
+    assert bench.attribute_names == () and bench["car1"].attributes == {}
+
+
+def test_darktrack2021_truncates_with_warning(tmp_path, caplog):
+    root = layouts.darktrack2021(tmp_path)
+    with caplog.at_level(logging.WARNING, "tae.data.readers"), collect_report() as report:
+        bench = read_benchmark("darktrack2021", root=root)
+    frames = bench["car_1"].frames
+    assert [p.name for p in frames[:2]] == ["000001.jpg", "000002.jpg"] and frames[-1].name == "000012.jpg"
+    assert len(bench["person_9"]) == 3
+    assert report.truncated == {"person_9": (3, 5)}
+    assert "person_9: 3 frames in" in report.warnings[0] and "but 5 boxes in" in report.warnings[0]
+    assert "truncating to 3" in caplog.text
+
+
+def test_numeric_frame_order(tmp_path):
+    root = tmp_path / "DarkTrack2021"
+    for i in (1, 2, 10, 9):
+        layouts.frames(root / "data_seq" / "s", 1, digits=1, start=i)
+    layouts.annotation(root / "anno" / "s.txt", layouts.boxes(4))
+    bench = read_benchmark("darktrack2021", root=tmp_path)
+    assert [p.stem for p in bench["s"].frames] == ["1", "2", "9", "10"]
+
+
+def test_nat2021_and_long_term(tmp_path):
+    root = layouts.nat2021(tmp_path)
+    for base in (root, root / "NAT2021_test"):
+        nat = read_benchmark("nat2021", root=base)
+        assert list(nat.sequences) == ["N01001", "N02001"]
+    assert nat["N01001"].attribute_names == ["ARC", "LAI"] and nat["N02001"].attribute_names == ["BC", "LAI"]
+    assert nat.attribute_names[6] == "LAI" and len(nat.attribute_names) == 12
+    long = read_benchmark("nat2021l", root=root)
+    assert list(long.sequences) == ["N04001"] and long.root == root / "NAT2021_test" / "NAT2021L"
+    direct = read_benchmark("nat2021", root=root / "NAT2021_test" / "NAT2021")
+    assert list(direct.sequences) == ["N01001", "N02001"]
+
+
+def test_sequence_folders(tmp_path):
+    root = layouts.sequence_folders(tmp_path)
+    bench = read_benchmark("sequence_folders", root=root)
+    assert list(bench.sequences) == ["Basketball", "bike1"]
+    np.testing.assert_array_equal(bench["Basketball"].gt, layouts.boxes(3))
+    np.testing.assert_array_equal(bench["bike1"].gt, layouts.boxes(2))
+    layouts.attributes(root / "bike1" / "attributes.txt", [1, 0])
+    with collect_report() as report:
+        bench = read_benchmark("sequence_folders", root=root, attribute_names=["SV", "IV"])
+    assert bench["bike1"].attribute_names == ["SV"] and bench["Basketball"].attributes == {}
+    assert "1 of 2 sequences have no attribute file (Basketball)" in report.warnings[0]
+
+
+def test_pysot_json_round_trip(tmp_path):
+    root = layouts.sequence_folders(tmp_path)
+    bench = read_benchmark("sequence_folders", root=root, attribute_names=["SV", "IV"])
+    layouts.attributes(root / "bike1" / "attributes.txt", [1, 0])
+    bench = read_benchmark("sequence_folders", root=root, attribute_names=["SV", "IV"])
+    bench["bike1"].gt[1] = np.nan
+    write_pysot_json(bench, root / "toy.json")
+    raw = (root / "toy.json").read_text()
+    data = json.loads(raw)
+    assert set(data["bike1"]) == {"video_dir", "init_rect", "img_names", "gt_rect", "attr"}
+    assert data["bike1"]["img_names"][0] == "bike1/img/000001.jpg" and data["bike1"]["attr"] == ["SV"]
+    assert "NaN" in raw  # pysot-toolkit's own spelling of a missing box
+    back = read_benchmark("pysot_json", root=root, attribute_names=["SV", "IV"])
+    assert list(back.sequences) == ["Basketball", "bike1"] and back.splits == {"test": ["Basketball", "bike1"]}
+    np.testing.assert_array_equal(back["bike1"].gt, bench["bike1"].gt)
+    assert back["bike1"].frames == bench["bike1"].frames and back["bike1"].attribute_names == ["SV"]
+
+
+def _json(tmp_path, entry):
+    layouts.frames(tmp_path / "v" / "img", 2, digits=4)
+    (tmp_path / "x.json").write_text(json.dumps({"v": entry}, indent=1))
+    return tmp_path
+
+
+def _entry(**changes):
+    entry = {"video_dir": "v", "init_rect": [1, 2, 3, 4], "img_names": ["v/img/0001.jpg", "v/img/0002.jpg"],
+             "gt_rect": [[1, 2, 3, 4], None], "attr": ["Occlusion"]}
+    return entry | changes
+
+
+def test_pysot_json_reads_null_boxes_and_absent(tmp_path):
+    root = _json(tmp_path, _entry(gt_rect=[[1, 2, 3, 4], [2, 3, 4, 5]], absent=[1, 0]))
+    with collect_report() as report:
+        bench = read_benchmark("pysot_json", root=root)
+    assert np.isnan(bench["v"].gt[1]).all() and bench.attribute_names == ("Occlusion",)
+    assert "1 frames marked absent" in report.warnings[0]
+    root = _json(tmp_path, _entry())
+    assert np.isnan(read_benchmark("pysot_json", root=root)["v"].gt[1]).all()
+
+
+@pytest.mark.parametrize(
+    "entry, message",
+    [
+        (_entry(img_names=["../../../etc/passwd", "v/img/0002.jpg"]), r"x.json: path '../../../etc/passwd' escapes the benchmark root"),
+        (_entry(img_names=["/etc/passwd", "v/img/0002.jpg"]), r"x.json: path '/etc/passwd' is absolute"),
+        (_entry(img_names=["v/img/0001.jpg", "v/img/0009.jpg"]), r"x.json:2: video 'v': frame .*0009.jpg does not exist"),
+        (_entry(gt_rect=[[1, 2, 3], None]), r"x.json:2: video 'v': gt_rect\[0\] must be a list of 4 numbers"),
+        (_entry(gt_rect=[[1, 2, "a", 4], None]), r"x.json:2: video 'v': gt_rect\[0\] holds a non-number"),
+        ({"video_dir": "v"}, r"x.json:2: video 'v': expected keys video_dir, init_rect, img_names, gt_rect"),
+    ],
+)
+def test_pysot_json_errors(tmp_path, entry, message):
+    root = _json(tmp_path, entry)
+    with pytest.raises(DataFormatError, match=message):
+        read_benchmark("pysot_json", root=root)
+
+
+def test_pysot_json_invalid_json(tmp_path):
+    (tmp_path / "x.json").write_text('{"v":\n oops}')
+    with pytest.raises(DataFormatError, match=r"x.json:2: invalid JSON"):
+        read_benchmark("pysot_json", root=tmp_path)
+
+
+DARKSOT = dict(
+    frames="DarkSOT_{split}/{seq}/img",
+    annotation="DarkSOT_*/{seq}/{seq}.txt",
+    attributes="att/{seq}.txt",
+    categories="classes.txt",
+)
+
+
+def test_darksot_configurable(tmp_path):
+    root = layouts.darksot(tmp_path)
+    with collect_report() as report:
+        bench = read_benchmark("darksot", root=root, **DARKSOT)
+    assert bench.splits == {"Test": ["van_003"], "Train": ["car_001", "people_002"]}
+    assert [s.category for s in bench] == ["Car", "People", "Van"]  # README alias and case folded
+    assert bench["car_001"].attribute_names == ["ARC", "BC", "CR", "TFD", "FOC", "IV"]
+    assert bench["van_003"].frames[0].suffix == ".png"
+    (warning,) = report.warnings
+    assert "counts differ from the published DarkSOT table" in warning
+    assert "split train: 0 sequences, published 192" in warning and "split test: 0 sequences, published 76" in warning
+
+
+def test_darksot_split_lists_and_category_pattern(tmp_path):
+    root = layouts.darksot(tmp_path)
+    (root / "train.txt").write_text("car_001\npeople_002\n")
+    (root / "test.txt").write_text("van_003\n")
+    options = DARKSOT | {"categories": None, "category_pattern": r"^([a-z]+)_\d+$",
+                         "splits": {"train": "train.txt", "test": "test.txt"}}
+    with collect_report() as report:
+        bench = read_benchmark("darksot", root=root, **options)
+    assert bench.splits == {"test": ["van_003"], "train": ["car_001", "people_002"]}
+    assert "split train: 2 sequences, published 192" in report.warnings[0]
+    assert "train/Car: 1 sequences, published 46" in report.warnings[0]
+    (root / "test.txt").write_text("van_003\nbus_999\n")
+    with pytest.raises(DataFormatError, match=r"test.txt: split 'test' names sequence 'bus_999'"):
+        read_benchmark("darksot", root=root, **options)
+
+
+def test_darksot_rejects_unknown_class(tmp_path):
+    root = layouts.darksot(tmp_path)
+    (root / "classes.txt").write_text("car_001,Car\npeople_002,Horse\n")
+    with pytest.raises(DataFormatError, match=r"classes.txt: unknown DarkSOT class 'Horse'; expected one of People"):
+        read_benchmark("darksot", root=root, **DARKSOT)
+
+
+def test_darksot_darklabel_annotations(tmp_path):
+    root = layouts.darksot(tmp_path)
+    for seq in ("car_001", "people_002"):
+        (root / "DarkSOT_Train" / seq / f"{seq}.txt").write_text("0,car,1,1,2,3,4\n2,car,1,2,2,3,4\n")
+    (root / "DarkSOT_Test" / "van_003" / "van_003.txt").write_text("1,van,1,1,2,3,4\n")
+    bench = read_benchmark("darksot", root=root, **DARKSOT, annotation_format="darklabel", check_published_counts=False)
+    assert np.isnan(bench["car_001"].gt[1]).all() and np.isfinite(bench["car_001"].gt[[0, 2]]).all()
+
+
+# ------------------------------------------------------------------ bad input
+
+
+def test_missing_frame_folder(tmp_path):
+    root = layouts.darktrack2021(tmp_path)
+    layouts.annotation(root / "DarkTrack2021" / "anno" / "car_2.txt", layouts.boxes(2))
+    with pytest.raises(DataFormatError, match=r"data_seq/car_2: frame folder does not exist \(annotation .*car_2.txt"):
+        read_benchmark("darktrack2021", root=root)
+    with pytest.raises(DataFormatError, match=r"data_seq/car_2: frame folder does not exist"):
+        read_benchmark("darktrack2021", root=root, sequences=["car_1", "car_2"])
+
+
+def test_missing_annotation(tmp_path):
+    root = layouts.darktrack2021(tmp_path)
+    (root / "DarkTrack2021" / "anno" / "car_1.txt").unlink()
+    with pytest.raises(DataFormatError, match=r"car_1: sequence 'car_1' has no annotation file \(expected .*anno/car_1.txt\)"):
+        read_benchmark("darktrack2021", root=root)
+
+
+def test_no_frames(tmp_path):
+    root = layouts.darktrack2021(tmp_path)
+    for p in (root / "DarkTrack2021" / "data_seq" / "car_1").iterdir():
+        p.unlink()
+    (root / "DarkTrack2021" / "data_seq" / "car_1" / "notes.txt").write_text("x")
+    with pytest.raises(DataFormatError, match=r"car_1: frame folder holds no images"):
+        read_benchmark("darktrack2021", root=root)
+
+
+def test_unreadable_image_reported_with_path(tmp_path):
+    root = layouts.darktrack2021(tmp_path)
+    seq_dir = root / "DarkTrack2021" / "data_seq" / "car_1"
+    (seq_dir / "000005.jpg").write_bytes(b"not an image")
+    bench = read_benchmark("darktrack2021", root=root)  # only headers of first frames are read
+    with pytest.raises(DataFormatError, match=r"000005.jpg: cannot decode image"):
+        bench["car_1"].frame(4)
+    (seq_dir / "000001.jpg").write_bytes(b"")
+    with pytest.raises(DataFormatError, match=r"000001.jpg: cannot read image header"):
+        read_benchmark("darktrack2021", root=root)
+
+
+def test_no_layout_found(tmp_path):
+    with pytest.raises(DataFormatError, match=r"no frame folder found: expected one of Sequences/, sequences/, data_seq/"):
+        read_benchmark("uavdark135", root=tmp_path)
+    with pytest.raises(DataFormatError, match=r"benchmark root does not exist"):
+        read_benchmark("darksot", root=tmp_path / "nope", **DARKSOT)
+
+
+def test_patterns_may_not_escape_root(tmp_path):
+    with pytest.raises(ValueError, match="must be relative to the benchmark root"):
+        read_benchmark("layout", root=tmp_path, frames="../{seq}", annotation="{seq}.txt")
+
+
+# ------------------------------------------------------------------ registry
+
+
+def test_registry_and_lazy_entries(tmp_path, monkeypatch):
+    assert READERS["nightsynth"] == "tae.data.nightsynth:build_benchmark"
+    # Importing the registry must not import the (heavy) NightSynth generator.
+    code = "import sys, tae.data.readers; assert 'tae.data.nightsynth' not in sys.modules"
+    subprocess.run([sys.executable, "-c", code], check=True, env=os.environ | {"PYTHONPATH": str(SRC)})
+    monkeypatch.setitem(READERS, "lazy", "tae.data.readers.layout:read_darktrack2021")
+    assert get_reader("lazy").__name__ == "read_darktrack2021"
+    with pytest.raises(KeyError, match="unknown dataset format 'nope'; known: darksot"):
+        read_benchmark("nope", root=tmp_path)
+
+
+def test_index_of_read_benchmark_round_trips(tmp_path):
+    root = layouts.uavdark135(tmp_path / "data")
+    bench = read_benchmark("uavdark135", root=root)
+    write_index(bench, tmp_path / "index.json")
+    back = load_index(tmp_path / "index.json")
+    assert back["car1"].frames == bench["car1"].frames and back.splits == bench.splits
+    np.testing.assert_array_equal(back["person3_1"].gt, bench["person3_1"].gt)
