@@ -16,3 +16,4 @@ splits: null                       # e.g. {train: train.txt, test: test.txt} (fi
 categories: null                   # a "sequence,class" file (relative to root) or a mapping
 category_pattern: null             # or a regex whose group 1 is the class, e.g. "^([A-Za-z-]+)_?\\d+$"
 check_published_counts: true       # warn when split/class counts differ from 192/76 and the table
+sequences: null                    # a list of sequence names to index only those (all when null)

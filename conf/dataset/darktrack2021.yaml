@@ -4,3 +4,4 @@
 name: darktrack2021
 format: darktrack2021
 root: data/raw/DarkTrack2021
+sequences: null  # a list of sequence names to index only those (all when null)

@@ -5,3 +5,4 @@
 name: nat2021
 format: nat2021
 root: data/raw/NAT2021
+sequences: null  # a list of sequence names to index only those (all when null)

@@ -3,3 +3,4 @@
 name: nat2021l
 format: nat2021l
 root: data/raw/NAT2021
+sequences: null  # a list of sequence names to index only those (all when null)

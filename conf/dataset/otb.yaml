@@ -3,3 +3,4 @@ name: otb
 format: sequence_folders
 root: data/raw/OTB100
 default_split: test
+sequences: null  # a list of sequence names to index only those (all when null)

@@ -7,3 +7,4 @@ format: sequence_folders
 root: data/raw/UAV123
 attribute_names: [SV, ARC, LR, FM, FOC, POC, OV, BC, IV, VC, CM, SOB]
 default_split: test
+sequences: null  # a list of sequence names to index only those (all when null)

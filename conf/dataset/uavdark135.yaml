@@ -7,3 +7,4 @@
 name: uavdark135
 format: uavdark135
 root: data/raw/UAVDark135
+sequences: null  # a list of sequence names to index only those (all when null)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 from pathlib import Path
 
@@ -50,10 +51,14 @@ def image_size(path: str | Path) -> tuple[int, int]:
 _NUMBER = re.compile(r"(\d+)")
 
 
+def _stem_key(stem: str) -> tuple:
+    numbers = _NUMBER.findall(stem)
+    return (int(numbers[-1]) if numbers else -1, stem)
+
+
 def frame_sort_key(path: Path) -> tuple:
     """Sort key ordering frames numerically by the last number in the stem (no padding assumed)."""
-    numbers = _NUMBER.findall(path.stem)
-    return (int(numbers[-1]) if numbers else -1, path.stem)
+    return _stem_key(path.stem)
 
 
 def list_frames(folder: str | Path) -> list[Path]:
@@ -61,7 +66,9 @@ def list_frames(folder: str | Path) -> list[Path]:
     folder = Path(folder)
     if not folder.is_dir():
         raise DataFormatError(folder, "frame folder does not exist")
-    frames = [p for p in folder.iterdir() if p.suffix.lower() in FRAME_EXTENSIONS and p.is_file()]
-    if not frames:
+    with os.scandir(folder) as entries:  # scandir's is_file needs no stat per frame
+        names = [e.name for e in entries if e.name.lower().endswith(FRAME_EXTENSIONS) and e.is_file()]
+    if not names:
         raise DataFormatError(folder, f"frame folder holds no images ({', '.join(FRAME_EXTENSIONS)})")
-    return sorted(frames, key=frame_sort_key)
+    names.sort(key=lambda name: _stem_key(os.path.splitext(name)[0]))
+    return [folder / name for name in names]

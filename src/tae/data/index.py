@@ -31,18 +31,21 @@ INDEX_FORMAT = "tae-index/1"
 
 def safe_join(root: Path, relative: str, source: str | Path) -> Path:
     """Join ``relative`` under ``root``, refusing any path that escapes ``root``."""
-    rel = Path(relative)
-    if rel.is_absolute():
+    if os.path.isabs(relative):
         raise DataFormatError(source, f"path {relative!r} is absolute; expected a path relative to {root}")
-    joined = Path(os.path.normpath(root / rel))
-    base = Path(os.path.normpath(root))
-    if joined != base and base not in joined.parents:
+    # String operations, not pathlib: this runs once per frame when an index is loaded.
+    base = os.path.normpath(root)
+    joined = os.path.normpath(os.path.join(base, relative))
+    if joined != base and not joined.startswith(base.rstrip(os.sep) + os.sep):
         raise DataFormatError(source, f"path {relative!r} escapes the benchmark root {root}")
-    return joined
+    return Path(joined)
 
 
 def _box_rows(gt: np.ndarray) -> list[list[float] | list[None]]:
-    return [[None] * 4 if not np.isfinite(row).all() else [float(v) for v in row] for row in gt]
+    rows = gt.tolist()
+    for i in np.flatnonzero(~np.isfinite(gt).all(axis=1)):
+        rows[i] = [None] * 4
+    return rows
 
 
 def _split_of(name: str, splits: dict[str, list[str]]) -> str | None:
@@ -52,12 +55,21 @@ def _split_of(name: str, splits: dict[str, list[str]]) -> str | None:
     return None
 
 
+def relative_names(paths: Any, base: Path) -> list[str]:
+    """``paths`` as POSIX strings relative to ``base`` (a prefix cut for paths under it, which is fast)."""
+    prefix = str(base).rstrip(os.sep) + os.sep
+    return [
+        (s[len(prefix) :] if (s := str(p)).startswith(prefix) else os.path.relpath(s, base)).replace(os.sep, "/")
+        for p in paths
+    ]
+
+
 def index_dict(benchmark: Benchmark, root: str | None = None) -> dict[str, Any]:
     """The JSON-ready index of ``benchmark``; ``root`` overrides the stored root string."""
     base = Path(benchmark.root)
     sequences: dict[str, Any] = {}
     for seq in benchmark:
-        img_names = [Path(os.path.relpath(p, base)).as_posix() for p in seq.frames]
+        img_names = relative_names(seq.frames, base)
         rows = _box_rows(seq.gt)
         sequences[seq.name] = {
             "video_dir": Path(img_names[0]).parent.as_posix() if img_names else seq.name,
@@ -71,7 +83,7 @@ def index_dict(benchmark: Benchmark, root: str | None = None) -> dict[str, Any]:
             "frame_size": list(seq.frame_size) if seq.frame_size else None,
             "fps": float(seq.fps),
             "extra_frames": {
-                k: [Path(os.path.relpath(p, base)).as_posix() for p in v] for k, v in sorted(seq.extra_frames.items())
+                k: relative_names(v, base) for k, v in sorted(seq.extra_frames.items())
             },
         }
     return {
@@ -101,8 +113,19 @@ def write_text_atomic(path: str | Path, text: str) -> None:
 
 
 def write_index(benchmark: Benchmark, path: str | Path, root: str | None = None) -> None:
-    """Write ``benchmark`` to ``path`` as ``index.json`` (atomically)."""
-    write_json_atomic(path, index_dict(benchmark, root))
+    """Write ``benchmark`` to ``path`` as ``index.json`` (atomically), one sequence per line.
+
+    Each sequence is encoded compactly by the C JSON encoder (``indent`` falls back to the
+    pure-Python one, about 10x slower on a 100k-frame benchmark); the header stays indented.
+    """
+    data = index_dict(benchmark, root)
+    sequences = data.pop("sequences")
+    head = json.dumps(data, indent=1, allow_nan=False)[:-2]
+    body = ",\n".join(
+        f"  {json.dumps(name)}: {json.dumps(entry, allow_nan=False, separators=(',', ':'))}"
+        for name, entry in sequences.items()
+    )
+    write_text_atomic(path, f'{head},\n "sequences": {{\n{body}\n }}\n}}\n')
 
 
 def _gt_array(rows: Any, source: Path, seq: str) -> np.ndarray:

@@ -11,6 +11,11 @@ import numpy as np
 from tae.data.frames import read_frame
 
 
+def _paths(items) -> tuple[Path, ...]:
+    # Path(Path) re-parses the string; skipping it matters at 100k+ frames per benchmark.
+    return tuple(p if isinstance(p, Path) else Path(p) for p in items)
+
+
 @dataclass(frozen=True, eq=False)
 class Sequence:
     """One tracking sequence.
@@ -39,10 +44,8 @@ class Sequence:
             if len(paths) != len(self.frames):
                 raise ValueError(f"sequence {self.name}: {len(self.frames)} frames but {len(paths)} {modality} frames")
         object.__setattr__(self, "gt", gt)
-        object.__setattr__(self, "frames", tuple(Path(p) for p in self.frames))
-        object.__setattr__(
-            self, "extra_frames", {k: tuple(Path(p) for p in v) for k, v in self.extra_frames.items()}
-        )
+        object.__setattr__(self, "frames", _paths(self.frames))
+        object.__setattr__(self, "extra_frames", {k: _paths(v) for k, v in self.extra_frames.items()})
 
     def __len__(self) -> int:
         return len(self.frames)

@@ -128,17 +128,29 @@ def read_annotation(
         boxes = _read_darklabel(path, frames, object_id, first_frame)
     elif format in ("xywh", "xyxy"):
         expected = "4 values x,y,w,h" if format == "xywh" else "4 values x1,y1,x2,y2"
-        values = []
-        for line, fields in _rows(path, expected):
-            if len(fields) != 4:
-                raise DataFormatError(path, f"expected {expected}, got {len(fields)} values", line=line)
-            values.append([_number(t, path, line, i + 1, expected) for i, t in enumerate(fields)])
-        boxes = np.array(values, dtype=np.float64).reshape(-1, 4)
+        boxes = _four_columns(path, expected)
         if format == "xyxy":
             boxes = xyxy_to_xywh(boxes)
     else:
         raise ValueError(f"unknown annotation format {format!r}; expected xywh, xyxy or darklabel")
     return make_annotation(path, boxes)
+
+
+def _four_columns(path: Path, expected: str) -> np.ndarray:
+    """The ``(N, 4)`` numbers of a 4-column file: one numpy conversion when the file is well formed,
+    else a line-by-line pass that names the first bad line."""
+    fields = [_SEPARATORS.split(line.strip()) for line in _text_lines(path)]
+    if all(len(f) == 4 for f in fields):
+        try:
+            return np.array(fields, dtype=np.float64).reshape(-1, 4)
+        except ValueError:
+            pass
+    values = []
+    for line, fields in _rows(path, expected):
+        if len(fields) != 4:
+            raise DataFormatError(path, f"expected {expected}, got {len(fields)} values", line=line)
+        values.append([_number(t, path, line, i + 1, expected) for i, t in enumerate(fields)])
+    return np.array(values, dtype=np.float64).reshape(-1, 4)
 
 
 def make_annotation(path: Path, boxes: np.ndarray) -> Annotation:
