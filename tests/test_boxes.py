@@ -57,7 +57,8 @@ def test_centre_conventions():
     b = np.array([10.0, 20.0, 4.0, 6.0])
     np.testing.assert_allclose(B.centres(b, "half"), [12.0, 23.0])
     np.testing.assert_allclose(B.centres(b, "half_minus_one"), [11.5, 22.5])
-    # the convention cancels in the error between equal-sized boxes, not between different sizes
+    # the -1 cancels in any centre difference; the conventions differ in the centres themselves
+    # (what pysot-style masks of centres > 0 and clipping see), not in the distance
     assert B.centre_error(b, b + [3, 4, 0, 0]) == pytest.approx(5.0)
     d_half = B.centre_error(b, [10, 20, 8, 6], "half")
     d_minus = B.centre_error(b, [10, 20, 8, 6], "half_minus_one")
@@ -82,3 +83,19 @@ def test_normalized_centre_error():
 def test_bad_shape_rejected():
     with pytest.raises(ValueError, match=r"shape \(N, 4\)"):
         B.as_boxes(np.zeros((3, 5)))
+
+
+@given(box_arrays, box_arrays)
+def test_centre_error_does_not_depend_on_convention(a, b):
+    n = min(len(a), len(b))
+    np.testing.assert_allclose(
+        B.centre_error(a[:n], b[:n], "half"), B.centre_error(a[:n], b[:n], "half_minus_one"), atol=1e-9
+    )
+
+
+def test_clip_known_values():
+    b = np.array([[-5, 2, 10, 4], [8, 8, 10, 10], [20, 20, 5, 5], [np.nan] * 4], float)
+    out = B.clip_to_image(b, 12, 10)
+    np.testing.assert_allclose(out[:3], [[0, 2, 5, 4], [8, 8, 4, 2], [12, 10, 0, 0]])
+    assert np.isnan(out[3]).all()
+    assert not B.valid_mask(out, "wh_positive")[2]  # a box clipped away counts as no box

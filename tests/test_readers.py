@@ -278,13 +278,13 @@ def test_darksot_configurable(tmp_path):
     root = layouts.darksot(tmp_path)
     with collect_report() as report:
         bench = read_benchmark("darksot", root=root, **DARKSOT)
-    assert bench.splits == {"Test": ["van_003"], "Train": ["car_001", "people_002"]}
+    assert bench.splits == {"test": ["van_003"], "train": ["car_001", "people_002"]}
     assert [s.category for s in bench] == ["Car", "People", "Van"]  # README alias and case folded
     assert bench["car_001"].attribute_names == ["ARC", "BC", "CR", "TFD", "FOC", "IV"]
     assert bench["van_003"].frames[0].suffix == ".png"
     (warning,) = report.warnings
     assert "counts differ from the published DarkSOT table" in warning
-    assert "split train: 0 sequences, published 192" in warning and "split test: 0 sequences, published 76" in warning
+    assert "split train: 2 sequences, published 192" in warning and "split test: 1 sequences, published 76" in warning
 
 
 def test_darksot_split_lists_and_category_pattern(tmp_path):
@@ -392,3 +392,41 @@ def test_index_of_read_benchmark_round_trips(tmp_path):
     back = load_index(tmp_path / "index.json")
     assert back["car1"].frames == bench["car1"].frames and back.splits == bench.splits
     np.testing.assert_array_equal(back["person3_1"].gt, bench["person3_1"].gt)
+
+
+def test_vlut_repackaging_via_sequence_folders(tmp_path):
+    # <Video>/imgs/00000001.jpg + groundtruth_rect.txt + attributes.txt (comma 0/1 vector)
+    layouts.frames(tmp_path / "car1" / "imgs", 3, digits=8)
+    layouts.annotation(tmp_path / "car1" / "groundtruth_rect.txt", layouts.boxes(3))
+    layouts.attributes(tmp_path / "car1" / "attributes.txt", [0, 1, 0, 0, 1])
+    bench = read_benchmark("sequence_folders", root=tmp_path, attribute_names=["VC", "FM", "LR", "OCC", "IV"])
+    assert bench["car1"].frames[0].name == "00000001.jpg" and bench["car1"].attribute_names == ["FM", "IV"]
+
+
+def test_pysot_json_option_and_image_root(tmp_path):
+    layouts.frames(tmp_path / "data_seq" / "v", 2, digits=6)
+    entry = _entry(img_names=["v/000001.jpg", "v/000002.jpg"])
+    (tmp_path / "meta").mkdir()
+    (tmp_path / "meta" / "Night.json").write_text(json.dumps({"v": entry}))
+    bench = read_benchmark("pysot_json", root=tmp_path, json="meta/Night.json", image_root="data_seq")
+    assert bench.name == "Night" and bench["v"].frames[1] == tmp_path / "data_seq" / "v" / "000002.jpg"
+    with pytest.raises(DataFormatError, match=r"Night.json: path '../..' escapes the benchmark root"):
+        read_benchmark("pysot_json", root=tmp_path, json="meta/Night.json", image_root="../..")
+    with pytest.raises(DataFormatError, match=r"expected one pysot JSON file in the root, found 0; set json=<file>"):
+        read_benchmark("pysot_json", root=tmp_path)
+
+
+def test_category_map_errors(tmp_path):
+    root = layouts.darksot(tmp_path)
+    (root / "classes.txt").write_text("car_001,Car\nghost_9,Car\n")
+    with pytest.raises(DataFormatError, match=r"classes.txt: maps sequences the benchmark does not have: ghost_9"):
+        read_benchmark("darksot", root=root, **DARKSOT)
+    (root / "classes.txt").write_text("car_001,Car,extra\n")
+    with pytest.raises(DataFormatError, match=r"classes.txt:1: expected two fields sequence,category, got 3"):
+        read_benchmark("darksot", root=root, **DARKSOT)
+
+
+def test_category_pattern_for_darktrack(tmp_path):
+    root = layouts.darktrack2021(tmp_path)
+    bench = read_benchmark("darktrack2021", root=root, category_pattern=r"^([a-z]+)_\d+$")
+    assert [s.category for s in bench] == ["car", "person"]

@@ -5,3 +5,4 @@ name: darktrack2021
 format: darktrack2021
 root: data/raw/DarkTrack2021
 sequences: null  # a list of sequence names to index only those (all when null)
+category_pattern: "^([a-z]+)_\\d+$"  # names are <class>_<n> (car_12 -> car); null for none

@@ -165,7 +165,7 @@ def read_layout(
             else:
                 flags = read_attribute_file(att_path, attribute_names)
         if split is not None:
-            folder_splits.setdefault(split, []).append(seq)
+            folder_splits.setdefault(split.lower(), []).append(seq)  # DarkSOT_Train -> train
         built[seq] = (frame_paths, parsed, flags)
     if missing_attributes and len(missing_attributes) < len(wanted):
         data_warning(
