@@ -173,6 +173,7 @@ def test_numeric_frame_order(tmp_path):
     for i in (1, 2, 10, 9):
         layouts.frames(root / "data_seq" / "s", 1, digits=1, start=i)
     layouts.annotation(root / "anno" / "s.txt", layouts.boxes(4))
+    (root / "data_seq" / "s" / "._1.jpg").write_bytes(b"AppleDouble")
     bench = read_benchmark("darktrack2021", root=tmp_path)
     assert [p.stem for p in bench["s"].frames] == ["1", "2", "9", "10"]
 
@@ -239,8 +240,10 @@ def test_pysot_json_reads_null_boxes_and_absent(tmp_path):
         bench = read_benchmark("pysot_json", root=root)
     assert np.isnan(bench["v"].gt[1]).all() and bench.attribute_names == ("Occlusion",)
     assert "1 frames marked absent" in report.warnings[0]
-    root = _json(tmp_path, _entry())
-    assert np.isnan(read_benchmark("pysot_json", root=root)["v"].gt[1]).all()
+    root = _json(tmp_path, _entry(init_rect=[1, 2, 3, 5]))
+    with collect_report() as report:
+        assert np.isnan(read_benchmark("pysot_json", root=root)["v"].gt[1]).all()
+    assert "v: init_rect [1.0, 2.0, 3.0, 5.0] differs from gt_rect[0] [1.0, 2.0, 3.0, 4.0]" in report.warnings[0]
 
 
 @pytest.mark.parametrize(

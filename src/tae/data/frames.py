@@ -67,7 +67,12 @@ def list_frames(folder: str | Path) -> list[Path]:
     if not folder.is_dir():
         raise DataFormatError(folder, "frame folder does not exist")
     with os.scandir(folder) as entries:  # scandir's is_file needs no stat per frame
-        names = [e.name for e in entries if e.name.lower().endswith(FRAME_EXTENSIONS) and e.is_file()]
+        names = [
+            e.name
+            for e in entries
+            # hidden files (macOS "._00001.jpg" forks in archives) are not frames
+            if e.name.lower().endswith(FRAME_EXTENSIONS) and not e.name.startswith(".") and e.is_file()
+        ]
     if not names:
         raise DataFormatError(folder, f"frame folder holds no images ({', '.join(FRAME_EXTENSIONS)})")
     names.sort(key=lambda name: _stem_key(os.path.splitext(name)[0]))

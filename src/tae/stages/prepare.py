@@ -106,5 +106,5 @@ def main(argv: list[str]) -> int:
         return stage_main(run, argv, "prepare")
     except (DataFormatError, ValueError, KeyError) as err:
         # Bad input is reported as one line naming the file and line, not a traceback.
-        print(f"tae prepare: error: {err}", file=sys.stderr)
+        print(f"tae prepare: error: {err.args[0] if isinstance(err, KeyError) else err}", file=sys.stderr)
         return 1

@@ -43,15 +43,15 @@ def _line_of(text: str, key: str) -> int | None:
     return text.count("\n", 0, match.start()) + 1 if match else None
 
 
-def _box_row(row: Any, path: Path, line: int | None, video: str, index: int) -> list[float]:
+def _box_row(row: Any, path: Path, line: int | None, video: str, field: str) -> list[float]:
     if row is None:
         return [math.nan] * 4
     if not isinstance(row, list) or len(row) != 4:
-        raise DataFormatError(path, f"video {video!r}: gt_rect[{index}] must be a list of 4 numbers x,y,w,h", line=line)
+        raise DataFormatError(path, f"video {video!r}: {field} must be a list of 4 numbers x,y,w,h", line=line)
     try:
         return [math.nan if v is None else float(v) for v in row]
     except (TypeError, ValueError):
-        raise DataFormatError(path, f"video {video!r}: gt_rect[{index}] holds a non-number ({row!r})", line=line) from None
+        raise DataFormatError(path, f"video {video!r}: {field} holds a non-number ({row!r})", line=line) from None
 
 
 def _find_json(root: Path, json: str | None, name: str | None) -> Path:
@@ -108,7 +108,11 @@ def read_pysot_json(
         rows = entry["gt_rect"]
         if not isinstance(rows, list):
             raise DataFormatError(path, f"video {video!r}: gt_rect must be a list of [x, y, w, h] rows", line=line)
-        boxes = np.array([_box_row(r, path, line, video, i) for i, r in enumerate(rows)]).reshape(-1, 4)
+        boxes = np.array([_box_row(r, path, line, video, f"gt_rect[{i}]") for i, r in enumerate(rows)]).reshape(-1, 4)
+        init = _box_row(entry["init_rect"], path, line, video, "init_rect")
+        if len(boxes) and not np.allclose(init, boxes[0], equal_nan=True):
+            # Trackers start from gt_rect[0] here; pysot-toolkit starts from init_rect.
+            data_warning(f"{video}: init_rect {init} differs from gt_rect[0] {boxes[0].tolist()} in {path}")
         absent = entry.get("absent")
         if absent is not None:
             hidden = [i for i, flag in enumerate(absent[: len(boxes)]) if not flag]
