@@ -433,3 +433,14 @@ def test_category_pattern_for_darktrack(tmp_path):
     root = layouts.darktrack2021(tmp_path)
     bench = read_benchmark("darktrack2021", root=root, category_pattern=r"^([a-z]+)_\d+$")
     assert [s.category for s in bench] == ["car", "person"]
+
+
+def test_configured_attribute_files_missing_are_warned(tmp_path):
+    import shutil
+
+    root = layouts.darksot(tmp_path)
+    shutil.rmtree(root / "att")
+    with collect_report() as report:
+        bench = read_benchmark("darksot", root=root, **DARKSOT, check_published_counts=False)
+    assert report.warnings == ["3 of 3 sequences have no attribute file (car_001, people_002, van_003)"]
+    assert bench.attribute_names == () and bench["car_001"].attributes == {}

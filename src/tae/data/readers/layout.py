@@ -120,8 +120,8 @@ def read_layout(
     ``frames``: where a sequence's frame folder is (``data_seq/{seq}``, ``{seq}/img``,
     ``DarkSOT_{split}/{seq}``); ``annotation``: its annotation file, or a list of patterns tried in
     order (``anno/{seq}.txt``); ``attributes``: its attribute file(s) holding ``attribute_names``
-    flags; a missing attribute file leaves the sequence without attributes (and is warned about
-    once). ``splits`` maps a split to a list file or a list of names (a ``{split}`` in ``frames``
+    flags; a missing attribute file leaves the sequence without attributes (one warning lists
+    them). ``splits`` maps a split to a list file or a list of names (a ``{split}`` in ``frames``
     sets splits from the folders instead) and ``default_split`` takes the sequences of no split;
     ``categories``/``category_pattern`` give categories;
     ``sequences`` restricts (and requires) the named sequences.
@@ -167,7 +167,7 @@ def read_layout(
         if split is not None:
             folder_splits.setdefault(split.lower(), []).append(seq)  # DarkSOT_Train -> train
         built[seq] = (frame_paths, parsed, flags)
-    if missing_attributes and len(missing_attributes) < len(wanted):
+    if missing_attributes:
         data_warning(
             f"{len(missing_attributes)} of {len(wanted)} sequences have no attribute file "
             f"({', '.join(missing_attributes[:5])}{', ...' if len(missing_attributes) > 5 else ''})"
@@ -279,7 +279,7 @@ def read_sequence_folders(
     subdir = next((d for d in frames_dirs if root.is_dir() and any(root.glob(f"*/{d}"))), None)
     if subdir is None:
         raise DataFormatError(root, f"no sequence folders found: expected <seq>/{' or <seq>/'.join(frames_dirs)}/")
-    if attributes_name and options.get("attribute_names"):
+    if attributes_name and options.get("attribute_names") and any(root.glob(f"*/{attributes_name}")):
         options.setdefault("attributes", f"{{seq}}/{attributes_name}")
     options.setdefault("name", root.name)
     return read_layout(root, frames=f"{{seq}}/{subdir}", annotation=[f"{{seq}}/{n}" for n in annotation_names], **options)
