@@ -4,7 +4,6 @@ from pathlib import Path
 
 import layouts
 import pytest
-import yaml
 from omegaconf import OmegaConf
 
 from tae.data import load_index
@@ -32,9 +31,9 @@ def conf_dir(tmp_path):
     """A copy of conf/ whose defaults choose a dataset, as the merged project's config does."""
     conf = tmp_path / "conf"
     shutil.copytree(CONF, conf)
-    root = yaml.safe_load((conf / "config.yaml").read_text())
-    root["defaults"] = [{"dataset": "darktrack2021"}] + list(root.get("defaults", []))
-    (conf / "config.yaml").write_text(yaml.safe_dump(root))
+    root = OmegaConf.load(conf / "config.yaml")
+    root.defaults = [{"dataset": "darktrack2021"}, *root.get("defaults", [])]
+    OmegaConf.save(root, conf / "config.yaml")
     return conf
 
 

@@ -444,3 +444,34 @@ def test_configured_attribute_files_missing_are_warned(tmp_path):
         bench = read_benchmark("darksot", root=root, **DARKSOT, check_published_counts=False)
     assert report.warnings == ["3 of 3 sequences have no attribute file (car_001, people_002, van_003)"]
     assert bench.attribute_names == () and bench["car_001"].attributes == {}
+
+
+def test_published_darksot_counts_match_exactly():
+    from dataclasses import replace
+
+    from tae.data import Benchmark, Sequence
+    from tae.data.readers import PUBLISHED_COUNTS
+    from tae.data.readers.darksot import published_count_mismatches
+
+    seqs, splits = {}, {"train": [], "test": []}
+    for cls, counts in PUBLISHED_COUNTS.items():
+        for split, count in zip(("train", "test"), counts):
+            for i in range(count):
+                name = f"{cls}_{split}_{i}"
+                seqs[name] = Sequence(name, (Path(f"{name}.jpg"),), np.ones((1, 4)), category=cls)
+                splits[split].append(name)
+    bench = Benchmark("DarkSOT", Path("."), seqs, splits)
+    assert len(splits["train"]) == 192 and len(splits["test"]) == 76 and len(seqs) == 268
+    assert published_count_mismatches(bench) == []
+    bench.sequences["Car_test_0"] = replace(seqs["Car_test_0"], category="Van")
+    assert published_count_mismatches(bench) == [
+        "test/Car: 17 sequences, published 18", "test/Van: 6 sequences, published 5"]
+
+
+def test_nat2021_fewer_boxes_than_frames(tmp_path):
+    # NAT2021 N04035: 1,624 frames but 1,598 annotation lines in published copies
+    root = layouts.nat2021(tmp_path)
+    layouts.annotation(root / "NAT2021_test" / "NAT2021" / "anno" / "N02001.txt", layouts.boxes(2))
+    with collect_report() as report:
+        bench = read_benchmark("nat2021", root=root)
+    assert len(bench["N02001"]) == 2 and report.truncated == {"N02001": (4, 2)}
