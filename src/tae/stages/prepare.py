@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import logging
 import os
 import sys
 from pathlib import Path
@@ -17,8 +16,6 @@ from tae.data.sequence import Benchmark
 from tae.errors import DataFormatError
 from tae.stages.config import stage_main
 from tae.tracking import project_root
-
-log = logging.getLogger("tae.stages.prepare")
 
 RESERVED_KEYS = ("name", "format", "root")
 
