@@ -247,22 +247,13 @@ class HVICIDNet(Enhancer):
         super().__init__()
         ch1, ch2, ch3, ch4 = channels
         _, head2, head3, head4 = heads
-        self.HVE_block0 = _stem(3, ch1)
-        self.HVE_block1 = NormDownsample(ch1, ch2)
-        self.HVE_block2 = NormDownsample(ch2, ch3)
-        self.HVE_block3 = NormDownsample(ch3, ch4)
-        self.HVD_block3 = NormUpsample(ch4, ch3)
-        self.HVD_block2 = NormUpsample(ch3, ch2)
-        self.HVD_block1 = NormUpsample(ch2, ch1)
-        self.HVD_block0 = _stem(ch1, 2)
-        self.IE_block0 = _stem(1, ch1)
-        self.IE_block1 = NormDownsample(ch1, ch2)
-        self.IE_block2 = NormDownsample(ch2, ch3)
-        self.IE_block3 = NormDownsample(ch3, ch4)
-        self.ID_block3 = NormUpsample(ch4, ch3)
-        self.ID_block2 = NormUpsample(ch3, ch2)
-        self.ID_block1 = NormUpsample(ch2, ch1)
-        self.ID_block0 = _stem(ch1, 1)
+        levels = ((ch1, ch2), (ch2, ch3), (ch3, ch4))
+        for enc, dec, c_in, c_out in (("HVE", "HVD", 3, 2), ("IE", "ID", 1, 1)):  # HV branch, I branch
+            setattr(self, f"{enc}_block0", _stem(c_in, ch1))
+            for level, (shallow, deep) in enumerate(levels, start=1):
+                setattr(self, f"{enc}_block{level}", NormDownsample(shallow, deep))
+                setattr(self, f"{dec}_block{level}", NormUpsample(deep, shallow))
+            setattr(self, f"{dec}_block0", _stem(ch1, c_out))
         for prefix, residual in (("HV", False), ("I", True)):
             for i, (dim, head) in enumerate(
                 ((ch2, head2), (ch3, head3), (ch4, head4), (ch4, head4), (ch3, head3), (ch2, head2)), start=1
