@@ -118,7 +118,8 @@ def test_padding_behaviour() -> None:
         assert torch.equal(hvi(x), hvi.enhance(padded)[..., :21, :30].clamp(0, 1))
     darkir = load_enhancer("darkir")
     with torch.no_grad():
-        assert torch.equal(darkir(x), darkir.enhance(torch.nn.functional.pad(x, (0, 2, 0, 3)))[..., :21, :30].clamp(0, 1))
+        zero_padded = torch.nn.functional.pad(x, (0, 2, 0, 3))
+        assert torch.equal(darkir(x), darkir.enhance(zero_padded)[..., :21, :30].clamp(0, 1))
     sct = load_enhancer("sct")
     seen = []
     sct.ConvBlock1.register_forward_hook(lambda m, i, o: seen.append(tuple(i[0].shape)))
@@ -162,6 +163,18 @@ def test_hvi_inference_options_and_dead_lca5() -> None:
         assert torch.equal(base(x), before)  # the official I_LCA5 output is overwritten
 
 
+def test_hvi_random_training_gamma_is_seeded() -> None:
+    gen = torch.Generator().manual_seed(9)
+    batch = {"low": torch.rand(1, 3, 16, 16, generator=gen) * 0.3, "high": torch.rand(1, 3, 16, 16, generator=gen)}
+    losses = []
+    for options in ({}, {"train_gamma_range": (60, 120)}, {"train_gamma_range": (60, 120)}):
+        torch.manual_seed(0)
+        model = load_enhancer("hvi_cidnet", **options)
+        with torch.no_grad():
+            losses.append(model.training_loss(batch)["loss"].item())
+    assert losses[1] == losses[2] != losses[0]
+
+
 def test_darkir_large_variant_param_count() -> None:
     assert load_enhancer("darkir", width=64).param_count == 12_957_254
 
@@ -182,7 +195,8 @@ def _train_steps(name: str, size: int, steps: int = 4, **options) -> tuple[list[
         assert all(torch.isfinite(v) for v in terms.values())
         terms["loss"].backward()
         if step == 0:
-            model.first_grads = {n: p.grad.abs().sum().item() for n, p in model.named_parameters() if p.grad is not None}
+            grads = {n: p.grad.abs().sum().item() for n, p in model.named_parameters() if p.grad is not None}
+            model.first_grads = grads
         opt.step()
         losses.append(terms["loss"].item())
     return losses, model
@@ -193,7 +207,12 @@ def _train_steps(name: str, size: int, steps: int = 4, **options) -> tuple[list[
     [
         ("sct", 96, {}, ("ConvBlock1.block.0.weight", "encoderlayer_1.blocks.0.attn.qkv.to_q.weight", "conv10.0.weight")),
         ("hvi_cidnet", 32, {}, ("HVE_block0.1.weight", "I_LCA3.ffn.q.weight", "ID_block0.1.weight", "trans.density_k")),
-        ("darkir", 32, {"side_loss_weight": 0.8, "frequency_weight": 0.01}, ("intro.weight", "middle_blks_enc.modules_list.0.gamma", "ending.weight", "side_out.weight")),
+        (
+            "darkir",
+            32,
+            {"side_loss_weight": 0.8, "frequency_weight": 0.01},
+            ("intro.weight", "middle_blks_enc.modules_list.0.gamma", "ending.weight", "side_out.weight"),
+        ),
     ],
 )
 def test_training_loss_decreases_and_reaches_parameters(name, size, options, reached) -> None:

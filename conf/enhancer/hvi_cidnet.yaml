@@ -11,5 +11,8 @@ alpha: 1.0
 gamma: 1.0
 # training only: weight of the HVI-space loss; torchvision vgg19-dcbb9e9d.pth for the published perceptual term
 hvi_weight: 1.0
+# train.py --gamma (generalization.pth): [60, 120]
+train_gamma_range: null
+train_seed: 0
 perceptual_weights: null
 perceptual_seed: 0

@@ -28,14 +28,15 @@ Training (``train.py``, ``data/options.py``): ``L_rgb + 1.0 * L_hvi`` with, for 
 ``1 * L1 + 0.5 * (1 - SSIM) + 50 * LaplacianEdge + 0.01 * VGG19(MSE on conv1_2, conv2_2, conv3_4,
 conv4_4, range_norm (x+1)/2 then ImageNet normalisation)``; the HVI targets are ``HVIT`` of output
 and ground truth with the learnable ``k``. The inner ``perceptual_weight`` is 1.0 in ``init_loss``,
-so the effective VGG weight is 0.01. ``grad_clip`` runs before ``backward`` (a no-op). The VGG19
+so the effective VGG weight is 0.01. ``grad_clip`` runs before ``backward`` (a no-op).
+``train_gamma_range=(60, 120)`` is ``train.py --gamma`` (one random input curve ``low ** (n/100)``
+per batch, seeded by ``train_seed``; used for ``generalization.pth``). The VGG19
 term uses frozen seeded random VGG19 weights unless ``perceptual_weights`` points to torchvision's
 ImageNet file (see ``tae.losses.perceptual``).
 """
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -126,7 +127,9 @@ class NormDownsample(nn.Module):
     def __init__(self, in_ch: int, out_ch: int) -> None:
         super().__init__()
         self.prelu = nn.PReLU()
-        self.down = nn.Sequential(nn.Conv2d(in_ch, out_ch, 3, padding=1, bias=False), nn.UpsamplingBilinear2d(scale_factor=0.5))
+        self.down = nn.Sequential(
+            nn.Conv2d(in_ch, out_ch, 3, padding=1, bias=False), nn.UpsamplingBilinear2d(scale_factor=0.5)
+        )
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.prelu(self.down(x))
@@ -138,7 +141,9 @@ class NormUpsample(nn.Module):
     def __init__(self, in_ch: int, out_ch: int) -> None:
         super().__init__()
         self.prelu = nn.PReLU()
-        self.up_scale = nn.Sequential(nn.Conv2d(in_ch, out_ch, 3, padding=1, bias=False), nn.UpsamplingBilinear2d(scale_factor=2))
+        self.up_scale = nn.Sequential(
+            nn.Conv2d(in_ch, out_ch, 3, padding=1, bias=False), nn.UpsamplingBilinear2d(scale_factor=2)
+        )
         self.up = nn.Conv2d(out_ch * 2, out_ch, 1, bias=False)
 
     def forward(self, x: torch.Tensor, skip: torch.Tensor) -> torch.Tensor:
@@ -228,7 +233,7 @@ class HVICIDNet(Enhancer):
         "scheduler": "warmup_cosine_restart",
         "warmup_epochs": 3,
         "eta_min": 1e-7,
-        "random_gamma": None,  # generalization weights: (0.6, 1.2)
+        "random_gamma": None,  # generalization.pth: train_gamma_range=(60, 120)
     }
 
     def __init__(
@@ -241,6 +246,8 @@ class HVICIDNet(Enhancer):
         alpha: float = 1.0,
         gamma: float = 1.0,
         hvi_weight: float = 1.0,
+        train_gamma_range: tuple[int, int] | None = None,
+        train_seed: int = 0,
         perceptual_weights: str | Path | None = None,
         perceptual_seed: int = 0,
     ) -> None:
@@ -262,6 +269,8 @@ class HVICIDNet(Enhancer):
         self.trans = RGB_HVI()
         self.gated, self.alpha_s, self.gated2, self.alpha, self.gamma = gated, alpha_s, gated2, alpha, gamma
         self.hvi_weight = hvi_weight
+        self.train_gamma_range = train_gamma_range
+        self._gamma_generator = torch.Generator().manual_seed(train_seed)
         self._vgg = FeatureTaps(lambda: VGG19Features(perceptual_weights, perceptual_seed))
 
     def hvi_output(self, x: torch.Tensor) -> torch.Tensor:
@@ -331,8 +340,13 @@ class HVICIDNet(Enhancer):
     def training_loss(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         low, high = batch["low"], batch["high"]
         h, w = low.shape[-2:]
-        # train.py runs the bare model: the gains and the input gamma are eval.py options
-        out = self.trans.phvit(self.hvi_output(pad_to_multiple(low, self.pad_multiple, self.pad_mode)))
+        x = pad_to_multiple(low, self.pad_multiple, self.pad_mode)
+        if self.train_gamma_range is not None:
+            # train.py --gamma: one curve per batch, random.randint(start, end) / 100 (both inclusive)
+            start, end = self.train_gamma_range
+            x = x ** (int(torch.randint(start, end + 1, (1,), generator=self._gamma_generator)) / 100.0)
+        # train.py runs the bare model: the gains and the eval-time gamma are eval.py options
+        out = self.trans.phvit(self.hvi_output(x))
         out = out[..., :h, :w]
         loss_rgb = self._space_loss(out, high)
         loss_hvi = self._space_loss(self.trans.hvit(out), self.trans.hvit(high))

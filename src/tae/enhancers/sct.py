@@ -50,7 +50,10 @@ class ConvBlock(nn.Module):
     def __init__(self, in_ch: int, out_ch: int) -> None:
         super().__init__()
         self.block = nn.Sequential(
-            nn.Conv2d(in_ch, out_ch, 3, padding=1), nn.LeakyReLU(), nn.Conv2d(out_ch, out_ch, 3, padding=1), nn.LeakyReLU()
+            nn.Conv2d(in_ch, out_ch, 3, padding=1),
+            nn.LeakyReLU(),
+            nn.Conv2d(out_ch, out_ch, 3, padding=1),
+            nn.LeakyReLU(),
         )
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -299,5 +302,6 @@ class SCT(Enhancer):
         out = torch.clamp(self.enhance(batch["low"]), 0, 1)
         f_out = self._alexnet(out, (3, 4, 5))
         f_high = self._alexnet(batch["high"], (3, 4, 5))
-        terms = {f"loss_layer{i}": torch.mean(torch.pow(a - b, 2)) for i, a, b in zip((3, 4, 5), f_out, f_high, strict=True)}
+        pairs = zip((3, 4, 5), f_out, f_high, strict=True)
+        terms = {f"loss_layer{i}": torch.mean(torch.pow(a - b, 2)) for i, a, b in pairs}
         return {"loss": sum(terms.values()), **terms}
