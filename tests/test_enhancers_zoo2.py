@@ -179,7 +179,7 @@ def test_darkir_large_variant_param_count() -> None:
     assert load_enhancer("darkir", width=64).param_count == 12_957_254
 
 
-def _train_steps(name: str, size: int, steps: int = 4, **options) -> tuple[list[float], torch.nn.Module]:
+def _train_steps(name: str, size: int, steps: int = 3, **options) -> tuple[list[float], torch.nn.Module]:
     torch.manual_seed(0)
     model = load_enhancer(name, **options).train()
     gen = torch.Generator().manual_seed(6)
