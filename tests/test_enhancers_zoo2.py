@@ -175,6 +175,25 @@ def test_hvi_random_training_gamma_is_seeded() -> None:
     assert losses[1] == losses[2] != losses[0]
 
 
+def test_darkir_resize_option() -> None:
+    """inference.py Resize: halve sides >= 1500 px; the padded output is resized back (not cropped)."""
+    torch.manual_seed(0)
+    plain = load_enhancer("darkir")
+    resizing = load_enhancer("darkir", resize_large=True)
+    resizing.load_state_dict(plain.state_dict())
+    calls = []
+    resizing.intro.register_forward_hook(lambda m, i, o: calls.append(tuple(i[0].shape[-2:])))
+    x = torch.rand(1, 3, 1500, 20, generator=torch.Generator().manual_seed(10))
+    assert _t(resizing, x).shape == x.shape and calls == [(752, 16)]
+    small = x[..., :30, :20]  # padded to 32 x 24, then squeezed back to 30 x 20
+    with torch.no_grad():
+        squeezed = torch.nn.functional.interpolate(
+            plain.enhance(torch.nn.functional.pad(small, (0, 4, 0, 2))), size=(30, 20), mode="bilinear", antialias=True
+        )
+        assert torch.allclose(resizing(small), squeezed.clamp(0, 1))
+        assert not torch.allclose(resizing(small), plain(small))
+
+
 def test_darkir_large_variant_param_count() -> None:
     assert load_enhancer("darkir", width=64).param_count == 12_957_254
 

@@ -4,6 +4,8 @@ _target_: tae.enhancers.load_enhancer
 name: darkir
 weights: null
 width: 32
+# inference.py Resize option: halve frames with a side >= 1500 px (off in the official configs)
+resize_large: false
 # training only: torchvision vgg19-dcbb9e9d.pth for the published perceptual term; optional terms off as in the released config
 perceptual_weights: null
 perceptual_seed: 0

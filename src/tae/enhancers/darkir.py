@@ -13,6 +13,10 @@ released DarkIR-m (width 32, ``DarkIR_384.pt``, 3,321,638 parameters); ``width=6
   branches with dilations 1, 4, 9 summed, SimpleGate, SCA, ``conv3``; a SimpleGate FFN.
 * Zero padding to a multiple of ``2**len(enc_blk_nums)`` (8), global input residual, crop back,
   clamp (``inference.py``). ``side_out`` only serves the optional training side loss.
+* ``resize_large=True`` is ``inference.py``'s ``Resize`` option (off in its configs): frames with a
+  side >= 1500 px are halved (torchvision ``Resize``: bilinear, antialiased) before the model, and
+  the padded output is resized to the input size before the clamp and crop, for every frame (so a
+  padded small frame is squeezed rather than cropped, as in the official script).
 
 Training (``losses`` at 0910291 and ``options/train/LOLBlur.yml`` from the history, e.g. 51db8ec):
 ``L1 + 0.01 * VGG19(L1; 1/32, 1/16, 1/8, 1/4, 1 over relu1_1..relu5_1, no input normalisation)
@@ -40,6 +44,11 @@ from tae.losses.supervised import fft_amplitude_loss, laplacian_edge_loss
 
 _VGG_TAPS = (1, 6, 11, 20, 29)  # relu1_1 .. relu5_1 of torchvision vgg19().features
 _VGG_LAYER_WEIGHTS = (1.0 / 32, 1.0 / 16, 1.0 / 8, 1.0 / 4, 1.0)
+
+
+def _resize(x: torch.Tensor, size: tuple[int, int]) -> torch.Tensor:
+    """torchvision ``Resize(size)`` on a float tensor: bilinear, antialiased, no corner alignment."""
+    return F.interpolate(x, size=size, mode="bilinear", align_corners=False, antialias=True)
 
 
 def _simple_gate(x: torch.Tensor) -> torch.Tensor:
@@ -181,6 +190,7 @@ class DarkIR(Enhancer):
         perceptual_seed: int = 0,
         frequency_weight: float = 0.0,
         side_loss_weight: float = 0.0,
+        resize_large: bool = False,
     ) -> None:
         super().__init__()
         self.intro = nn.Conv2d(3, width, 3, padding=1)
@@ -206,6 +216,7 @@ class DarkIR(Enhancer):
         self.pad_multiple = 2 ** len(enc_blk_nums)  # the official ``padder_size``
         self.frequency_weight = frequency_weight
         self.side_loss_weight = side_loss_weight
+        self.resize_large = resize_large
         self._vgg = FeatureTaps(lambda: VGG19Features(perceptual_weights, perceptual_seed))
 
     def _run(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -224,6 +235,15 @@ class DarkIR(Enhancer):
 
     def enhance(self, x: torch.Tensor) -> torch.Tensor:
         return self._run(x)[0]
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if not self.resize_large:
+            return super().forward(x)
+        h, w = x.shape[-2:]
+        if h >= 1500 or w >= 1500:
+            x = _resize(x, (h // 2, w // 2))
+        out = _resize(self.enhance(pad_to_multiple(x, self.pad_multiple, self.pad_mode)), (h, w))
+        return out.clamp(0.0, 1.0)
 
     def vgg_loss(self, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
         """The official ``VGGLoss`` (before its 0.01 weight): weighted L1 over relu1_1..relu5_1."""
