@@ -91,11 +91,12 @@ def cxcywh_to_xywh(boxes: np.ndarray) -> np.ndarray:
     return _like(out, boxes)
 
 
-def iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def iou(a: np.ndarray, b: np.ndarray, eps: float = 0.0) -> np.ndarray:
     """Row-wise continuous IoU of two box arrays of equal length.
 
     Intersection is ``max(0, min(x2) - max(x1))`` on continuous corners (no ``+1``), as in
     got10k and pysot-toolkit. Rows where either box is NaN give NaN; boxes of zero area give 0.
+    ``eps`` is added to the union (got10k's ``rect_iou`` adds machine epsilon).
     """
     pa, pb = as_boxes(a), as_boxes(b)
     if pa.shape != pb.shape:
@@ -107,7 +108,7 @@ def iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     iw = np.maximum(0.0, np.minimum(ax2, bx2) - np.maximum(ax1, bx1))
     ih = np.maximum(0.0, np.minimum(ay2, by2) - np.maximum(ay1, by1))
     inter = iw * ih
-    union = pa[:, 2] * pa[:, 3] + pb[:, 2] * pb[:, 3] - inter
+    union = pa[:, 2] * pa[:, 3] + pb[:, 2] * pb[:, 3] - inter + eps
     with np.errstate(invalid="ignore", divide="ignore"):
         out = np.where(union > 0, inter / np.where(union > 0, union, 1.0), 0.0)
     out = np.clip(out, 0.0, 1.0)
