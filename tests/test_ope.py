@@ -230,3 +230,15 @@ def test_metrics_are_invariant_to_sequence_order_and_ci_contains_estimate(seed, 
         if m in a["intervals"]:
             low, high = a["intervals"][m]
             assert low - 1e-12 <= a[m] <= high + 1e-12
+
+
+@pytest.mark.parametrize("preset", ["pysot", "pytracking"])
+def test_threshold_index_equals_searchsorted_including_ties(preset) -> None:
+    from tae.evaluation.ope import CENTRE_THRESHOLDS, NORM_THRESHOLDS, threshold_index
+
+    rng = np.random.default_rng(0)
+    for thresholds, step in ((Protocol.preset(preset).overlap_threshold_values(), 0.05), (CENTRE_THRESHOLDS, 1.0),
+                             (NORM_THRESHOLDS, 0.01)):
+        ties = np.concatenate([thresholds, np.nextafter(thresholds, -np.inf), np.nextafter(thresholds, np.inf)])
+        values = np.concatenate([ties, rng.uniform(-1, 1.2 * thresholds[-1], 5000), [-np.inf, np.inf, -5.0, 1e300]])
+        assert (threshold_index(values, thresholds, step) == np.searchsorted(thresholds, values, side="left")).all()

@@ -31,6 +31,11 @@ def as_boxes(boxes: np.ndarray | list) -> np.ndarray:
     return arr
 
 
+def _rows_finite(b: np.ndarray) -> np.ndarray:
+    """Rows whose four numbers are finite (column-wise: reductions over a length-4 axis are slow)."""
+    return np.isfinite(b[:, 0]) & np.isfinite(b[:, 1]) & np.isfinite(b[:, 2]) & np.isfinite(b[:, 3])
+
+
 def _like(result: np.ndarray, original: np.ndarray | list) -> np.ndarray:
     return result[0] if np.ndim(original) == 1 else result
 
@@ -38,14 +43,14 @@ def _like(result: np.ndarray, original: np.ndarray | list) -> np.ndarray:
 def valid_mask(boxes: np.ndarray, rule: ValidityRule = "wh_positive") -> np.ndarray:
     """Boolean mask of the rows that are a usable box under a toolkit's ``rule``."""
     b = as_boxes(boxes)
-    finite = np.isfinite(b).all(axis=1)
+    finite = _rows_finite(b)
     with np.errstate(invalid="ignore"):
         if rule == "finite":
             mask = finite
         elif rule == "wh_positive":
             mask = finite & (b[:, 2] > 0) & (b[:, 3] > 0)
         elif rule == "all_positive":
-            mask = finite & (b > 0).all(axis=1)
+            mask = finite & (b[:, 0] > 0) & (b[:, 1] > 0) & (b[:, 2] > 0) & (b[:, 3] > 0)
         else:
             raise ValueError(f"unknown validity rule {rule!r}; expected finite, wh_positive or all_positive")
     return _like(mask, boxes)
@@ -112,14 +117,14 @@ def iou(a: np.ndarray, b: np.ndarray, eps: float = 0.0) -> np.ndarray:
     with np.errstate(invalid="ignore", divide="ignore"):
         out = np.where(union > 0, inter / np.where(union > 0, union, 1.0), 0.0)
     out = np.clip(out, 0.0, 1.0)
-    out[~(np.isfinite(pa).all(axis=1) & np.isfinite(pb).all(axis=1))] = np.nan
+    out[~(_rows_finite(pa) & _rows_finite(pb))] = np.nan
     return _like(out, a)
 
 
 def centre_error(a: np.ndarray, b: np.ndarray, convention: CentreConvention = "half") -> np.ndarray:
     """Row-wise Euclidean distance between box centres (pixels); NaN where either box is NaN."""
     d = centres(as_boxes(a), convention) - centres(as_boxes(b), convention)
-    return _like(np.sqrt((d**2).sum(axis=1)), a)
+    return _like(np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2), a)  # = (d**2).sum(axis=1), bit for bit
 
 
 def normalized_centre_error(

@@ -79,6 +79,21 @@ def prepare_predictions(name: str, pred: np.ndarray, gt: np.ndarray, protocol: P
     return pred
 
 
+def threshold_index(values: np.ndarray, thresholds: np.ndarray, step: float) -> np.ndarray:
+    """``np.searchsorted(thresholds, values, side="left")`` (how many thresholds are < each value)
+    for thresholds spaced ``step`` apart from 0, in O(1) per value: a guess from the spacing, then
+    one exact correction each way against the threshold values themselves (ties stay exact)."""
+    n = len(thresholds)
+    with np.errstate(invalid="ignore", over="ignore"):
+        index = np.ceil(np.clip(values / step, -1.0, float(n))).astype(np.int64)
+    np.clip(index, 0, n, out=index)
+    below = np.concatenate([[-np.inf], thresholds, [np.inf]])  # below[k] = thresholds[k - 1]
+    index -= below[index] >= values
+    np.maximum(index, 0, out=index)
+    index += below[index + 1] < values
+    return index
+
+
 def _curves(sid: np.ndarray, keep: np.ndarray, index: np.ndarray, n_seq: int, n_thr: int, prefix: bool,
             denominators: np.ndarray) -> np.ndarray:
     """Per-sequence fraction of frames passing each threshold."""
@@ -314,10 +329,12 @@ def evaluate(
         centre_err = boxes.centre_error(p, g, protocol.centre)
         wh = g[:, 2:] + protocol.norm_eps
         gt_norm_centre = boxes.centres(g, protocol.centre) / wh
-        norm_err = np.sqrt((((boxes.centres(p, protocol.centre) / wh) - gt_norm_centre) ** 2).sum(axis=1))
+        d = boxes.centres(p, protocol.centre) / wh - gt_norm_centre
+        norm_err = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2)
         if protocol.precision_validity == "centre_positive":
-            invalid_p = ~(boxes.centres(g, protocol.centre) > 0).all(axis=1)
-            invalid_np = ~(gt_norm_centre > 0).all(axis=1)
+            gt_centre = boxes.centres(g, protocol.centre)
+            invalid_p = ~((gt_centre[:, 0] > 0) & (gt_centre[:, 1] > 0))
+            invalid_np = ~((gt_norm_centre[:, 0] > 0) & (gt_norm_centre[:, 1] > 0))
         else:
             invalid_p = invalid_np = invalid
 
@@ -326,10 +343,10 @@ def evaluate(
         overlap[invalid] = -np.inf
     thresholds = protocol.overlap_threshold_values()
     blocks = []
-    for values, bad, handling, thr, strict in (
-        (overlap, invalid, protocol.invalid_in_success, thresholds, True),
-        (_error_values(centre_err, invalid_p, protocol.invalid_in_precision), invalid_p, protocol.invalid_in_precision, CENTRE_THRESHOLDS, False),
-        (_error_values(norm_err, invalid_np, protocol.invalid_in_norm_precision), invalid_np, protocol.invalid_in_norm_precision, NORM_THRESHOLDS, False),
+    for values, bad, handling, thr, step, strict in (
+        (overlap, invalid, protocol.invalid_in_success, thresholds, 0.05, True),
+        (_error_values(centre_err, invalid_p, protocol.invalid_in_precision), invalid_p, protocol.invalid_in_precision, CENTRE_THRESHOLDS, 1.0, False),
+        (_error_values(norm_err, invalid_np, protocol.invalid_in_norm_precision), invalid_np, protocol.invalid_in_norm_precision, NORM_THRESHOLDS, 0.01, False),
     ):
         keep = ~bad if handling == "exclude" else np.ones(len(g), dtype=bool)
         denominators = np.bincount(sid[keep], minlength=len(names))
@@ -339,7 +356,7 @@ def evaluate(
                 f"sequence {names[empty[0]]!r} has no valid ground-truth frame, so protocol {protocol.name!r} "
                 "(which excludes invalid frames) cannot score it"
             )
-        index = np.searchsorted(thr, values, side="left")
+        index = threshold_index(values, thr, step)
         blocks.append((_curves(sid, keep, index, len(names), len(thr), strict, denominators.astype(np.float64)), denominators))
 
     fps = np.full(len(names), np.nan)

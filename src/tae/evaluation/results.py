@@ -8,8 +8,8 @@ length differ (the evaluator pads or truncates as pytracking does).
 
 from __future__ import annotations
 
-import re
 from collections.abc import Iterable, Mapping
+from operator import methodcaller
 from pathlib import Path
 
 import numpy as np
@@ -55,7 +55,23 @@ def _parse_slow(path: Path, lines: list[str], n_fields: int, delimiters: tuple[s
     return rows
 
 
-_FAST_SEPARATORS = {",": re.compile(r"\s*,\s*"), "\t": re.compile(r"\s*\t\s*")}
+def _parse_fast(lines: list[str], n_fields: int, delimiter: str) -> np.ndarray | None:
+    """Whole-file parse for well-formed files (one delimiter, ``n_fields`` per line); None otherwise."""
+    if delimiter == "whitespace":
+        if any(len(line.split()) != n_fields for line in lines):
+            return None
+        joined, sep = " ".join(lines), " "
+    else:
+        if any(count != n_fields - 1 for count in map(methodcaller("count", delimiter), lines)):
+            return None
+        joined, sep = delimiter.join(lines), delimiter
+    try:
+        values = np.fromstring(joined, dtype=np.float64, sep=sep)
+    except ValueError:  # a malformed field: the line-by-line parse reports it
+        return None
+    if len(values) != n_fields * len(lines) or np.isinf(values).any():
+        return None
+    return values.reshape(len(lines), n_fields)
 
 
 def parse_numeric_file(path: str | Path, n_fields: int, delimiters: tuple[str, ...]) -> np.ndarray:
@@ -70,26 +86,10 @@ def parse_numeric_file(path: str | Path, n_fields: int, delimiters: tuple[str, .
     lines = text.rstrip("\r\n\t ").splitlines() if text.strip() else []
     if not lines:
         raise DataFormatError(path, "file is empty")
-    # Fast path for well-formed files: one delimiter type throughout, checked field count per line.
     for delimiter in delimiters:
-        sep = _FAST_SEPARATORS.get(delimiter)
-        if sep is None:
-            counts = [len(line.split()) for line in lines]
-            flat = " ".join(lines).split()
-        else:
-            if n_fields > 1 and not all(delimiter in line for line in lines):
-                continue
-            counts = [line.count(delimiter) + 1 for line in lines]
-            flat = sep.split(delimiter.join(line.strip() for line in lines))
-        if any(c != n_fields for c in counts) or len(flat) != n_fields * len(lines):
-            continue
-        try:
-            values = np.array(flat, dtype=np.float64)
-        except ValueError:
-            break
-        if np.isinf(values).any():
-            break
-        return values.reshape(len(lines), n_fields)
+        values = _parse_fast(lines, n_fields, delimiter)
+        if values is not None:
+            return values
     return _parse_slow(path, lines, n_fields, delimiters)
 
 
