@@ -326,13 +326,16 @@ def evaluate(
         else:
             invalid = ~boxes.valid_mask(g, _VALIDITY[protocol.invalid_gt])
         overlap = boxes.iou(p, g, eps=protocol.iou_eps)
-        centre_err = boxes.centre_error(p, g, protocol.centre)
+        # centre errors as boxes.centre_error computes them, with the centres shared by both metrics
+        pred_centre, gt_centre = boxes.centres(p, protocol.centre), boxes.centres(g, protocol.centre)
+        d = pred_centre - gt_centre
+        centre_err = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2)
+        # normalized: both centres divided by the GT size first, as pysot and pytracking do
         wh = g[:, 2:] + protocol.norm_eps
-        gt_norm_centre = boxes.centres(g, protocol.centre) / wh
-        d = boxes.centres(p, protocol.centre) / wh - gt_norm_centre
+        gt_norm_centre = gt_centre / wh
+        d = pred_centre / wh - gt_norm_centre
         norm_err = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2)
         if protocol.precision_validity == "centre_positive":
-            gt_centre = boxes.centres(g, protocol.centre)
             invalid_p = ~((gt_centre[:, 0] > 0) & (gt_centre[:, 1] > 0))
             invalid_np = ~((gt_norm_centre[:, 0] > 0) & (gt_norm_centre[:, 1] > 0))
         else:
