@@ -185,67 +185,35 @@ _PYSOT = Protocol(
     norm_eps=1e-16,
     delimiters=(",",),
 )
+# got10k 0.1.3 ExperimentOTB: nothing invalid (NaN fails), frame 1 forced to GT, eps in the IoU union
+_GOT10K_OTB = replace(
+    _PYSOT, name="got10k-otb", invalid_gt="none", precision_validity="invalid_gt", invalid_in_precision="fail",
+    invalid_in_norm_precision="fail", first_frame="gt", iou_eps=GOT10K_EPS, norm_eps=0.0,
+)
+# pytracking-style precision: invalid frames are those of the success plot and count as hits
+_FORCED_FIRST = replace(_PYSOT, precision_validity="invalid_gt", first_frame="gt", norm_eps=0.0)
 
 PRESETS: dict[str, Protocol] = {
     # StrangerZhang/pysot-toolkit: pysot/utils/statistics.py + evaluation/ope_benchmark.py
     "pysot": _PYSOT,
     # vision4robotics copies (SiamAPN++, PRL-Track, SCT, UDAT, SNOT): one line differs, w,h > 0 mask
     "v4r": replace(_PYSOT, name="v4r", invalid_gt="wh_nonpositive"),
-    # got10k 0.1.3 ExperimentOTB: nothing invalid, frame 1 forced to GT, eps in the IoU union
-    "got10k-otb": Protocol(
-        name="got10k-otb",
-        invalid_gt="none",
-        invalid_in_success="fail",
-        precision_validity="invalid_gt",
-        invalid_in_precision="fail",
-        invalid_in_norm_precision="fail",
-        first_frame="gt",
-        iou_eps=GOT10K_EPS,
-        norm_eps=0.0,
-        delimiters=(",",),
-    ),
+    "got10k-otb": _GOT10K_OTB,
     # got10k 0.1.3 ExperimentUAV123: frames whose GT has a NaN are dropped from N
-    "got10k-uav123": Protocol(
-        name="got10k-uav123",
-        invalid_gt="nan",
-        invalid_in_success="exclude",
-        precision_validity="invalid_gt",
-        invalid_in_precision="exclude",
-        invalid_in_norm_precision="exclude",
-        first_frame="gt",
-        iou_eps=GOT10K_EPS,
-        norm_eps=0.0,
-        delimiters=(",",),
+    "got10k-uav123": replace(
+        _GOT10K_OTB, name="got10k-uav123", invalid_gt="nan", invalid_in_success="exclude",
+        invalid_in_precision="exclude", invalid_in_norm_precision="exclude",
     ),
     # pytracking / OSTrack / ORTrack lib/test/analysis/extract_results.py with dataset 'uav'
-    "pytracking": Protocol(
-        name="pytracking",
-        invalid_gt="wh_nonpositive",
-        invalid_in_success="fail",
-        precision_validity="invalid_gt",
-        invalid_in_precision="hit",
-        invalid_in_norm_precision="hit",
-        first_frame="gt",
-        replace_predictions="zero_wh",
-        reject_predictions="nan_or_negative_wh",
-        norm_eps=0.0,
-        overlap_thresholds="torch_arange",
-        length_mismatch="pad_truncate",
+    "pytracking": replace(
+        _FORCED_FIRST, name="pytracking", invalid_gt="wh_nonpositive", replace_predictions="zero_wh",
+        reject_predictions="nan_or_negative_wh", overlap_thresholds="torch_arange", length_mismatch="pad_truncate",
         delimiters=("\t", ","),
     ),
     # OTB / UAV123 MATLAB toolkit (calcSeqErrRobust.m, genPerfMat.m, plotDrawSave.m)
-    "otb-matlab": Protocol(
-        name="otb-matlab",
-        invalid_gt="any_nonpositive",
-        invalid_in_success="fail",
-        precision_validity="invalid_gt",
-        invalid_in_precision="hit",
-        invalid_in_norm_precision="hit",
-        first_frame="gt",
-        replace_predictions="nonpositive_wh_or_nan",
-        norm_eps=0.0,
-        drop_all_zero_sequences=True,
-        delimiters=(",", "\t", "whitespace"),
+    "otb-matlab": replace(
+        _FORCED_FIRST, name="otb-matlab", invalid_gt="any_nonpositive", replace_predictions="nonpositive_wh_or_nan",
+        drop_all_zero_sequences=True, delimiters=(",", "\t", "whitespace"),
     ),
 }
 
