@@ -180,6 +180,10 @@ def test_attributes_and_categories_are_means_over_their_sequences() -> None:
     assert out["attributes"]["dark"]["n_sequences"] == len(dark)
     assert out["attributes"]["dark"]["auc"] == pytest.approx(float(np.mean(r.scores()["auc"][r.indices(dark)])))
     assert out["attributes"]["fast"] == {"n_sequences": 1, "reported": False, "reason": "fewer than 2 sequences"}
+    none = evaluate(gts, preds, attributes={n: {"fog": False} for n in gts}, n_bootstrap=0).to_dict()["attributes"]
+    assert none == {"fog": {"n_sequences": 0, "reported": False, "reason": "fewer than 2 sequences"}}
+    with pytest.raises(ValueError, match="sequence 's0' predictions: expected boxes of shape"):
+        evaluate(gts, {**preds, "s0": np.zeros((3, 5))}, n_bootstrap=0)
     assert out["categories"]["car"]["n_sequences"] == 5 and out["categories"]["person"]["n_sequences"] == 3
     assert out["protocol"]["name"] == "v4r" and out["protocol"]["rules"]["invalid_gt"] == "wh_nonpositive"
     assert len(out["overall"]["success_curve"]) == 21 and len(out["overall"]["precision_curve"]) == 51

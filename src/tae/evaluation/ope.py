@@ -57,7 +57,10 @@ def _replacement_mask(pred: np.ndarray, gt: np.ndarray, protocol: Protocol) -> n
 
 def prepare_predictions(name: str, pred: np.ndarray, gt: np.ndarray, protocol: Protocol) -> np.ndarray:
     """Predictions of one sequence as the protocol scores them (in the toolkits' order of steps)."""
-    pred = boxes.as_boxes(pred).copy()
+    try:
+        pred = boxes.as_boxes(pred).copy()
+    except ValueError as err:
+        raise ValueError(f"sequence {name!r} predictions: {err}") from None
     bad = rejected_rows(pred, protocol)
     if len(bad):
         raise ValueError(
@@ -271,7 +274,9 @@ def _group_members(groups: Mapping[str, Any] | None, names: tuple[str, ...], sin
             continue
         if single:
             members = [value]
-        elif isinstance(value, Mapping):
+        elif isinstance(value, Mapping):  # {attribute: bool}: absent attributes are still listed (0 sequences)
+            for k in value:
+                out.setdefault(str(k), [])
             members = [k for k, present in value.items() if present]
         else:
             members = list(value)
@@ -310,10 +315,15 @@ def evaluate(
     missing = [n for n in names if n not in predictions]
     if missing:
         raise ValueError(f"no predictions for sequence(s) {', '.join(missing[:5])}" + (" ..." if len(missing) > 5 else ""))
-    gts = [boxes.as_boxes(gt[n]) for n in names]
-    for name, g in zip(names, gts):
+    gts = []
+    for name in names:
+        try:
+            g = boxes.as_boxes(gt[name])
+        except ValueError as err:
+            raise ValueError(f"sequence {name!r} ground truth: {err}") from None
         if len(g) == 0:
             raise ValueError(f"sequence {name!r} has no ground-truth frames")
+        gts.append(g)
     preds = [prepare_predictions(n, predictions[n], g, protocol) for n, g in zip(names, gts)]
     lengths = np.array([len(g) for g in gts], dtype=np.int64)
     sid = np.repeat(np.arange(len(names)), lengths)

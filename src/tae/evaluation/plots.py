@@ -80,7 +80,8 @@ def plot_success_precision(
     paths: list[Path] = []
     for curve in curves:
         fig, ax = plt.subplots(figsize=(6, 4.7))
-        _draw(ax, results, summaries, curve, f"{CURVES[curve][1]} plots of OPE on {title}")
+        protocol = next(iter(results.values())).protocol.name
+        _draw(ax, results, summaries, curve, f"{CURVES[curve][1]} plots of OPE on {title} ({protocol})")
         paths += _save(fig, out_dir, curve)
         plt.close(fig)
     return paths

@@ -164,7 +164,10 @@ def parse_rule(text: str) -> tuple[str, Any]:
             raise ValueError(f"rule {key} needs true or false, got {value!r}")
         return key, value.lower() in ("true", "1", "yes")
     if kind is float:
-        return key, float(value)
+        try:
+            return key, float(value)
+        except ValueError:
+            raise ValueError(f"rule {key} needs a number, got {value!r}") from None
     if kind is tuple:
         names = {"comma": ",", "tab": "\t", ",": ",", "\\t": "\t", "whitespace": "whitespace"}
         try:
