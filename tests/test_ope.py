@@ -214,9 +214,14 @@ boxes_strategy = st.lists(
 @given(st.lists(boxes_strategy, min_size=1, max_size=5), st.sampled_from(ORDER))
 def test_a_perfect_tracker_scores_one(seqs, preset) -> None:
     gts = {f"s{i}": np.array(b, dtype=float) for i, b in enumerate(seqs)}
-    s = evaluate(gts, gts, Protocol.preset(preset), n_bootstrap=0).summary(intervals=False)
-    # IoU 1 never passes the threshold 1.0 itself (strict >): the toolkits' own quirk caps AUC at 20/21.
-    assert s["auc"] == pytest.approx(20 / 21, abs=1e-12)
+    protocol = Protocol.preset(preset)
+    s = evaluate(gts, gts, protocol, n_bootstrap=0).summary(intervals=False)
+    # IoU 1 never passes the threshold 1.0 itself (strict >): the toolkits' own quirk caps AUC at 20/21,
+    # except that the pixel-inclusive IoU (pytracking, MATLAB) can round one ulp above 1 and pass it.
+    if protocol.iou_form == "continuous":
+        assert s["auc"] == pytest.approx(20 / 21, abs=1e-12)
+    else:
+        assert 20 / 21 - 1e-12 <= s["auc"] <= 1.0
     assert s["precision"] == 1.0 and s["norm_precision"] == 1.0 and s["success_rate"] == 1.0
 
 
@@ -246,3 +251,16 @@ def test_threshold_index_equals_searchsorted_including_ties(preset) -> None:
         ties = np.concatenate([thresholds, np.nextafter(thresholds, -np.inf), np.nextafter(thresholds, np.inf)])
         values = np.concatenate([ties, rng.uniform(-1, 1.2 * thresholds[-1], 5000), [-np.inf, np.inf, -5.0, 1e300]])
         assert (threshold_index(values, thresholds, step) == np.searchsorted(thresholds, values, side="left")).all()
+
+
+def test_pixel_inclusive_iou_can_pass_the_threshold_one() -> None:
+    """pytracking/MATLAB compute IoU as x + w - 1 corners with +1 sides and do not clip: for this
+    box the IoU with itself rounds to 1 + 1 ulp, so the GT-forced frame 1 passes threshold 1.0."""
+    from tae import boxes
+
+    box = np.array([[86.455, 54.605, 30.671, 42.846]])
+    assert boxes.iou(box, box, form="inclusive")[0] > 1.0 and boxes.iou(box, box)[0] == 1.0
+    gt = np.repeat(box, 2, axis=0)
+    pred = gt + [[0, 0, 0, 0], [500, 0, 0, 0]]
+    assert evaluate({"s": gt}, {"s": pred}, Protocol.preset("pytracking"), n_bootstrap=0).success[0, 20] == 0.5
+    assert evaluate({"s": gt}, {"s": pred}, Protocol.preset("got10k-otb"), n_bootstrap=0).success[0, 20] == 0.0

@@ -16,6 +16,10 @@ CentreConvention = Literal["half", "half_minus_one"]
 """``half``: centre ``x + w/2`` (got10k, pytracking, continuous).
 ``half_minus_one``: centre ``x + (w-1)/2`` (pysot-toolkit and its vision4robotics copies, OTB MATLAB)."""
 
+IoUForm = Literal["continuous", "inclusive"]
+"""``continuous``: ``x2 = x + w`` corners (got10k, pysot). ``inclusive``: ``x2 = x + w - 1`` pixel
+corners with ``+1`` sides (pytracking, OTB MATLAB); equal up to rounding."""
+
 ValidityRule = Literal["finite", "wh_positive", "all_positive"]
 """``finite``: no NaN/inf. ``wh_positive``: finite and w, h > 0 (vision4robotics toolkits).
 ``all_positive``: finite and x, y, w, h all > 0 (StrangerZhang pysot-toolkit, OTB MATLAB)."""
@@ -96,27 +100,34 @@ def cxcywh_to_xywh(boxes: np.ndarray) -> np.ndarray:
     return _like(out, boxes)
 
 
-def iou(a: np.ndarray, b: np.ndarray, eps: float = 0.0) -> np.ndarray:
-    """Row-wise continuous IoU of two box arrays of equal length.
+def iou(a: np.ndarray, b: np.ndarray, eps: float = 0.0, form: IoUForm = "continuous") -> np.ndarray:
+    """Row-wise IoU of two box arrays of equal length.
 
-    Intersection is ``max(0, min(x2) - max(x1))`` on continuous corners (no ``+1``), as in
-    got10k and pysot-toolkit. Rows where either box is NaN give NaN; boxes of zero area give 0.
-    ``eps`` is added to the union (got10k's ``rect_iou`` adds machine epsilon).
+    ``continuous``: intersection ``max(0, min(x2) - max(x1))`` on continuous corners (no ``+1``),
+    as in got10k and pysot-toolkit, clipped to [0, 1]. ``inclusive``: the pixel-inclusive form of
+    pytracking's ``calc_iou_overlap`` and OTB MATLAB's ``calcRectInt`` (``right = x + w - 1``,
+    side ``max(0, min(right) - max(left) + 1)``), not clipped: algebraically the same number, but
+    its rounding can put a box's IoU with itself one ulp above 1, which then passes threshold 1.0.
+    Rows where either box is NaN give NaN; a zero union gives 0. ``eps`` is added to the union
+    (got10k's ``rect_iou`` adds machine epsilon).
     """
     pa, pb = as_boxes(a), as_boxes(b)
     if pa.shape != pb.shape:
         raise ValueError(f"iou needs arrays of equal shape, got {pa.shape} and {pb.shape}")
-    ax1, ay1 = pa[:, 0], pa[:, 1]
-    ax2, ay2 = ax1 + pa[:, 2], ay1 + pa[:, 3]
-    bx1, by1 = pb[:, 0], pb[:, 1]
-    bx2, by2 = bx1 + pb[:, 2], by1 + pb[:, 3]
-    iw = np.maximum(0.0, np.minimum(ax2, bx2) - np.maximum(ax1, bx1))
-    ih = np.maximum(0.0, np.minimum(ay2, by2) - np.maximum(ay1, by1))
+    if form == "continuous":
+        iw = np.maximum(0.0, np.minimum(pa[:, 0] + pa[:, 2], pb[:, 0] + pb[:, 2]) - np.maximum(pa[:, 0], pb[:, 0]))
+        ih = np.maximum(0.0, np.minimum(pa[:, 1] + pa[:, 3], pb[:, 1] + pb[:, 3]) - np.maximum(pa[:, 1], pb[:, 1]))
+    elif form == "inclusive":
+        iw = np.maximum(np.minimum(pa[:, 0] + pa[:, 2] - 1.0, pb[:, 0] + pb[:, 2] - 1.0) - np.maximum(pa[:, 0], pb[:, 0]) + 1.0, 0.0)
+        ih = np.maximum(np.minimum(pa[:, 1] + pa[:, 3] - 1.0, pb[:, 1] + pb[:, 3] - 1.0) - np.maximum(pa[:, 1], pb[:, 1]) + 1.0, 0.0)
+    else:
+        raise ValueError(f"unknown IoU form {form!r}; expected continuous or inclusive")
     inter = iw * ih
     union = pa[:, 2] * pa[:, 3] + pb[:, 2] * pb[:, 3] - inter + eps
     with np.errstate(invalid="ignore", divide="ignore"):
         out = np.where(union > 0, inter / np.where(union > 0, union, 1.0), 0.0)
-    out = np.clip(out, 0.0, 1.0)
+    if form == "continuous":
+        out = np.clip(out, 0.0, 1.0)
     out[~(_rows_finite(pa) & _rows_finite(pb))] = np.nan
     return _like(out, a)
 

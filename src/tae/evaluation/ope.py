@@ -335,7 +335,7 @@ def evaluate(
             invalid = np.zeros(len(g), dtype=bool)
         else:
             invalid = ~boxes.valid_mask(g, _VALIDITY[protocol.invalid_gt])
-        overlap = boxes.iou(p, g, eps=protocol.iou_eps)
+        overlap = boxes.iou(p, g, eps=protocol.iou_eps, form=protocol.iou_form)
         # centre errors as boxes.centre_error computes them, with the centres shared by both metrics
         pred_centre, gt_centre = boxes.centres(p, protocol.centre), boxes.centres(g, protocol.centre)
         d = pred_centre - gt_centre

@@ -13,7 +13,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from tae.boxes import CentreConvention
+from tae.boxes import CentreConvention, IoUForm
 
 InvalidGT = Literal["none", "nan", "wh_nonpositive", "any_nonpositive"]
 InvalidInSuccess = Literal["fail", "exclude"]
@@ -38,6 +38,7 @@ _CHOICES: dict[str, tuple[str, ...]] = {
     "replace_predictions": ("none", "zero_wh", "nonpositive_wh_or_nan"),
     "reject_predictions": ("none", "nan_or_negative_wh"),
     "centre": ("half", "half_minus_one"),
+    "iou_form": ("continuous", "inclusive"),
     "overlap_thresholds": ("linspace", "torch_arange"),
     "norm_precision_report": ("at_0.2", "curve_mean"),
     "length_mismatch": ("error", "pad_truncate"),
@@ -66,6 +67,9 @@ class Protocol:
     * ``reject_predictions``: ``nan_or_negative_wh`` makes a NaN or negative-size prediction an
       error (pytracking).
     * ``centre``: centre convention of ``tae.boxes.centres`` (every toolkit uses ``x + (w-1)/2``).
+    * ``iou_form``: ``continuous`` IoU (got10k, pysot) or the pixel-``inclusive`` form of pytracking
+      and MATLAB (``x + w - 1`` corners, unclipped: a perfect box can score one ulp above 1 and so
+      pass the 1.0 threshold).
     * ``iou_eps``: added to the IoU union (got10k adds machine epsilon).
     * ``norm_eps``: added to the ground-truth ``w, h`` before dividing centres (pysot adds 1e-16).
     * ``overlap_thresholds``: ``linspace(0, 1, 21)`` (= numpy ``arange(0, 1.05, .05)``) or the
@@ -87,6 +91,7 @@ class Protocol:
     replace_predictions: ReplacePredictions = "none"
     reject_predictions: RejectPredictions = "none"
     centre: CentreConvention = "half_minus_one"
+    iou_form: IoUForm = "continuous"
     iou_eps: float = 0.0
     norm_eps: float = 1e-16
     overlap_thresholds: OverlapThresholds = "linspace"
@@ -193,8 +198,8 @@ _GOT10K_OTB = replace(
     _PYSOT, name="got10k-otb", invalid_gt="none", precision_validity="invalid_gt", invalid_in_precision="fail",
     invalid_in_norm_precision="fail", first_frame="gt", iou_eps=GOT10K_EPS, norm_eps=0.0,
 )
-# pytracking-style precision: invalid frames are those of the success plot and count as hits
-_FORCED_FIRST = replace(_PYSOT, precision_validity="invalid_gt", first_frame="gt", norm_eps=0.0)
+# pytracking and MATLAB: frame 1 forced, pixel-inclusive IoU, invalid frames (as for success) are precision hits
+_FORCED_FIRST = replace(_PYSOT, precision_validity="invalid_gt", first_frame="gt", norm_eps=0.0, iou_form="inclusive")
 
 PRESETS: dict[str, Protocol] = {
     # StrangerZhang/pysot-toolkit: pysot/utils/statistics.py + evaluation/ope_benchmark.py
