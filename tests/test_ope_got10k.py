@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tae.evaluation import Protocol, evaluate_folder, read_results, read_times, evaluate
+from ope_cases import random_benchmark
+from tae.evaluation import Protocol, evaluate, read_results, read_times
 
 experiments = pytest.importorskip("got10k.experiments", reason="got10k (dev dependency) is not installed")
 
@@ -28,32 +29,6 @@ class _Dataset:
         return [f"{name}/{i:04d}.jpg" for i in range(len(self._gts[name]))], self._gts[name]
 
 
-def _random_benchmark(seed: int, n_seq: int = 12) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
-    """Sequences with every awkward case: NaN and all-zero GT rows, x = 0 boxes, zero-size and NaN
-    predictions, lost targets, integer boxes that hit IoU thresholds exactly."""
-    rng = np.random.default_rng(seed)
-    gts, preds = {}, {}
-    for s in range(n_seq):
-        n = int(rng.integers(20, 80))
-        wh = rng.uniform(5, 60, size=2)
-        start = rng.uniform(0, 200, size=2)
-        xy = start + np.cumsum(rng.normal(0, 3, size=(n, 2)), axis=0)
-        gt = np.column_stack([xy, np.tile(wh, (n, 1)) * rng.uniform(0.8, 1.2, size=(n, 1))])
-        noise = rng.normal(0, rng.uniform(1, 15), size=(n, 4))
-        pred = gt + noise
-        if s % 3 == 0:  # integer boxes: exact IoU / error ties with the thresholds
-            gt, pred = np.round(gt), np.round(pred)
-        gt[rng.choice(n, 2, replace=False), 0] = 0.0  # boxes touching the left border
-        gt[rng.choice(np.arange(1, n), 2, replace=False)] = np.nan
-        gt[rng.choice(np.arange(1, n), 1)] = 0.0
-        pred[rng.choice(np.arange(1, n), 2, replace=False), 2:] = 0.0
-        pred[rng.choice(np.arange(1, n), 1)] = np.nan
-        if s % 4 == 1:  # target lost for a stretch
-            pred[n // 2 :] += 300.0
-        gts[f"seq{s:02d}"], preds[f"seq{s:02d}"] = gt, pred
-    return gts, preds
-
-
 def _write(root: Path, gts: dict[str, np.ndarray], preds: dict[str, np.ndarray], seed: int) -> Path:
     """Results written exactly as got10k's _record writes them (boxes %.3f, times %.8f)."""
     folder = root / "tracker"
@@ -70,7 +45,7 @@ def _write(root: Path, gts: dict[str, np.ndarray], preds: dict[str, np.ndarray],
 @pytest.mark.parametrize("preset,experiment", [("got10k-otb", "ExperimentOTB"), ("got10k-uav123", "ExperimentUAV123")])
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_got10k_presets_match_the_got10k_package(tmp_path: Path, preset: str, experiment: str, seed: int) -> None:
-    gts, preds = _random_benchmark(seed)
+    gts, preds = random_benchmark(seed)
     result_root = tmp_path / "results"
     folder = _write(result_root / "BENCH", gts, preds, seed)
 

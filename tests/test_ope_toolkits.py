@@ -1,0 +1,35 @@
+"""pysot, v4r and pytracking presets against golden numbers computed once by the official code.
+
+`tests/data/ope_toolkit_golden.json` says how: StrangerZhang/pysot-toolkit's OPEBenchmark and
+statistics (and the vision4robotics one-line variant), and pytracking's calc_seq_err_robust, run
+on `ope_cases.random_benchmark` (NaN and zero GT rows, x = 0 boxes, zero-size and NaN predictions,
+integer boxes tying with thresholds, lost targets).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from ope_cases import pytracking_inputs, random_benchmark
+from tae.evaluation import Protocol, evaluate
+
+GOLDEN = json.loads((Path(__file__).parent / "data" / "ope_toolkit_golden.json").read_text())
+
+
+@pytest.mark.parametrize("case", sorted(GOLDEN["cases"]))
+def test_presets_reproduce_the_official_toolkit_numbers(case: str) -> None:
+    preset, seed = case.split("/")
+    gts, preds = random_benchmark(int(seed))
+    if preset == "pytracking":
+        preds = pytracking_inputs(preds, int(seed))
+    result = evaluate(gts, preds, Protocol.preset(preset), n_bootstrap=0)
+    summary = result.summary(intervals=False)
+    expected = GOLDEN["cases"][case]
+    for metric in ("auc", "precision", "norm_precision"):
+        assert summary[metric] == pytest.approx(expected[metric], abs=1e-12), metric
+    per_sequence = dict(zip(result.sequences, result.scores()["auc"]))
+    for name, auc in expected["sequence_auc"].items():
+        assert per_sequence[name] == pytest.approx(auc, abs=1e-12), name
