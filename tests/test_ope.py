@@ -74,6 +74,7 @@ def test_all_presets_are_valid_and_named() -> None:
     for name, protocol in PRESETS.items():
         assert protocol.name == name and Protocol.preset(name) == protocol
     assert Protocol.preset("got10k_otb") == PRESETS["got10k-otb"]
+    assert Protocol() == PRESETS["v4r"]  # the default protocol is the pipeline default preset
     custom = Protocol.preset("v4r", first_frame="gt")
     assert custom.name == "v4r+custom" and custom.first_frame == "gt"
     assert custom.to_dict()["rules"]["first_frame"] == "gt"
