@@ -5,7 +5,7 @@ from __future__ import annotations
 import csv
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from pathlib import Path
 
 import numpy as np
@@ -116,7 +116,9 @@ def plot_attribute_grid(
     return paths
 
 
-def write_curve_csv(results: Mapping[str, OPEResult], path: str | Path, curve: str = "success", names=None) -> Path:
+def write_curve_csv(
+    results: Mapping[str, OPEResult], path: str | Path, curve: str = "success", names: Iterable[str] | None = None
+) -> Path:
     """Wide CSV: a ``threshold`` column and one column per label (what ``dvc plots`` draws as
     several series with ``x: threshold`` and ``y: {file: [label, ...]}``)."""
     if not results:
