@@ -41,8 +41,13 @@ def paper_table(
     digits: int = 3,
     delta_digits: int = 1,
     delta_from: str = "rounded",
+    bold_best: bool = False,
+    row_header: str = "Trackers",
 ) -> str:
-    """Render ``rows`` as the paper's table (``fmt`` ``markdown`` or ``latex``)."""
+    """Render ``rows`` as the paper's table (``fmt`` ``markdown`` or ``latex``).
+
+    Positive Δs are bold, as in the paper; ``bold_best`` also bolds the best score of each column.
+    """
     if fmt not in ("markdown", "latex"):
         raise ValueError(f"unknown table format {fmt!r}; expected markdown or latex")
     if delta_from not in ("rounded", "exact"):
@@ -68,12 +73,15 @@ def paper_table(
     latex = fmt == "latex"
     bold = (lambda s: rf"\textbf{{{s}}}") if latex else (lambda s: f"**{s}**")
     dash = "-"
+    best = {(b, m): max(round(values[r.label][b][m], digits) for r in rows) for b in benchmarks for m in metrics}
     body: list[list[str]] = []
     for row in rows:
         cells = [row.label]
         for bench in benchmarks:
             for metric in metrics:
-                cells.append(f"{values[row.label][bench][metric]:.{digits}f}")
+                value = values[row.label][bench][metric]
+                text = f"{value:.{digits}f}"
+                cells.append(bold(text) if bold_best and round(value, digits) == best[(bench, metric)] else text)
                 if deltas:
                     d = delta(row, bench, metric)
                     text = dash if d is None else f"{d:.{delta_digits}f}"
@@ -87,17 +95,17 @@ def paper_table(
     if latex:
         lines = [rf"\begin{{tabular}}{{@{{}} l {'c' * width * len(benchmarks)} @{{}}}}", r"\toprule"]
         if len(benchmarks) > 1:
-            lines.append(r"\multirow{2}{*}{Trackers} & " + " & ".join(
+            lines.append(rf"\multirow{{2}}{{*}}{{{row_header}}} & " + " & ".join(
                 rf"\multicolumn{{{width}}}{{c}}{{{b}}}" for b in benchmarks) + r" \\")
             lines.append(" ".join(rf"\cmidrule(lr){{{2 + i * width}-{1 + (i + 1) * width}}}" for i in range(len(benchmarks))))
             lines.append(" & " + " & ".join(per_bench * len(benchmarks)) + r" \\")
         else:
-            lines.append("Trackers & " + " & ".join(per_bench) + r" \\")
+            lines.append(f"{row_header} & " + " & ".join(per_bench) + r" \\")
         lines.append(r"\midrule")
         lines += [" & ".join(_latex_escape(c) if i == 0 else c for i, c in enumerate(cells)) + r" \\" for cells in body]
         lines += [r"\bottomrule", r"\end{tabular}"]
         return "\n".join(lines) + "\n"
-    header = ["Trackers"] + [f"{b} {h}" if len(benchmarks) > 1 else h for b in benchmarks for h in per_bench]
+    header = [row_header] + [f"{b} {h}" if len(benchmarks) > 1 else h for b in benchmarks for h in per_bench]
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join([":---"] + [":---:"] * (len(header) - 1)) + "|"]
     lines += ["| " + " | ".join(cells) + " |" for cells in body]
     return "\n".join(lines) + "\n"

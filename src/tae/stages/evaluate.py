@@ -1,0 +1,68 @@
+"""Score every tracker x enhancer result of the pipeline: metrics.json, per-cell details, curve CSVs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from omegaconf import DictConfig
+
+from tae.data import write_json_atomic
+from tae.evaluation import Protocol, parse_rule
+from tae.evaluation.plots import write_curve_csv
+from tae.reporting.grid import Cell, compare_grid, load_benchmarks, metrics_tree, score_grid
+from tae.stages.config import stage_main
+from tae.tracking import stage_run
+
+CURVES = ("success", "precision", "norm_precision")
+
+
+def protocol_from(cfg: DictConfig) -> Protocol:
+    """The OPE protocol of ``cfg.evaluation``: a preset plus individual rule overrides."""
+    rules = dict(parse_rule(f"{k}={v}") for k, v in (cfg.evaluation.get("rules") or {}).items())
+    return Protocol.preset(str(cfg.evaluation.protocol), **rules)
+
+
+def score_pipeline(cfg: DictConfig):
+    """Scores and Δs of every cell named by ``cfg.pipeline`` (shared by ``evaluate`` and ``report``)."""
+    pipeline, ev = cfg.pipeline, cfg.evaluation
+    benchmarks = load_benchmarks(cfg.paths.prepared, pipeline.benchmarks)
+    enhancers = [str(pipeline.baseline_enhancer), *[e for e in pipeline.enhancers if e != pipeline.baseline_enhancer]]
+    scored = score_grid(benchmarks, cfg.paths.results, list(pipeline.trackers), enhancers, protocol_from(cfg),
+                        split=ev.split, n_bootstrap=int(ev.n_bootstrap), seed=int(ev.seed))
+    comparisons = compare_grid(scored, str(pipeline.baseline_enhancer))
+    return benchmarks, scored, comparisons
+
+
+def run(cfg: DictConfig) -> dict:
+    """Write ``metrics/ope.json``, ``metrics/ope/<benchmark>/<tracker>/<enhancer>.json`` and ``plots/<benchmark>/*.csv``."""
+    _, scored, comparisons = score_pipeline(cfg)
+    metrics_dir = Path(cfg.paths.metrics)
+    tree = metrics_tree(scored, comparisons)
+    for cell, result in scored.items():
+        detail = result.to_dict()
+        if cell in comparisons:
+            detail["delta"] = comparisons[cell].to_dict()
+        write_json_atomic(metrics_dir / "ope" / f"{cell.key}.json", detail)
+    plots = Path(cfg.paths.plots)
+    for bench in cfg.pipeline.benchmarks:
+        cells = {f"{c.tracker}/{c.enhancer}": r for c, r in scored.items() if c.benchmark == bench}
+        for curve in CURVES:
+            write_curve_csv(cells, plots / str(bench) / f"{curve}.csv", curve)
+    for cell in sorted(scored):
+        with stage_run("evaluate", {"evaluation": dict(cfg.evaluation)}, _tags(cfg, cell), run_name=f"evaluate/{cell.key}") as run:
+            leaf = tree["ope"][cell.benchmark][cell.tracker][cell.enhancer]
+            run.log_metrics({f"ope/{cell.key}/{k}": v for k, v in leaf.items()})
+            run.log_artifact(metrics_dir / "ope" / f"{cell.key}.json", "ope")
+    write_json_atomic(metrics_dir / "ope.json", tree)
+    print(f"tae evaluate: scored {len(scored)} cells under {protocol_from(cfg).name} -> {metrics_dir / 'ope.json'}")
+    return tree
+
+
+def _tags(cfg: DictConfig, cell: Cell) -> dict[str, str]:
+    variant = cfg.get("enhancers", {}).get(cell.enhancer, {}).get("variant") if cfg.get("enhancers") else None
+    return {"benchmark": cell.benchmark, "tracker": cell.tracker, "enhancer": cell.enhancer,
+            "variant": str(variant or cell.enhancer)}
+
+
+def main(argv: list[str]) -> int:
+    return stage_main(run, argv, "evaluate")
