@@ -1,0 +1,4 @@
+_target_: tae.enhancers.load_enhancer
+name: ruas
+weights: null  # ckpt/lol.pt | ckpt/upe.pt | ckpt/dark.pt, matching variant
+variant: lol

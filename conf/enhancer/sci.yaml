@@ -1,0 +1,4 @@
+_target_: tae.enhancers.load_enhancer
+name: sci
+weights: null  # weights/medium.pt (or easy.pt, difficult.pt)
+stages: 3
