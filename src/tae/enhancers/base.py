@@ -37,6 +37,9 @@ class Enhancer(nn.Module):
     pad_multiple: ClassVar[int] = 1
     pad_mode: ClassVar[str] = "reflect"
     trainable: ClassVar[bool] = True
+    max_pixels: ClassVar[int | None] = None
+    """Largest H*W the method is meant to run on in one piece (e.g. global attention whose memory
+    grows with the square of the pixel count); ``None`` = no limit. Benchmarks skip larger sizes."""
     training_inputs: ClassVar[tuple[str, ...]] = ("low",)
     """Batch keys the training loss needs: ``low`` (B,3,H,W night input in [0,1]), ``box`` (B,4
     target box in crop pixels, NaN rows where none), ``high`` (paired normal-light image), ``low2``
