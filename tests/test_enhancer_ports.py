@@ -275,30 +275,34 @@ def test_sci_estimator_only_checkpoint(tmp_path):
 # ---- loading errors ----
 
 
+def load_error(tmp_path: Path, state: dict, name: str) -> str:
+    """The CheckpointError message of loading ``state`` (saved to a file) into enhancer ``name``."""
+    path = tmp_path / "checkpoint.pth"
+    torch.save(state, path)
+    with pytest.raises(CheckpointError) as err:
+        load_enhancer(name, weights=path)
+    return str(err.value)
+
+
 def test_missing_keys_are_named(tmp_path):
     state = load_enhancer("zero_dce_pp").state_dict()
     del state["e_conv7.point_conv.weight"]
-    path = tmp_path / "partial.pth"
-    torch.save(state, path)
-    with pytest.raises(CheckpointError, match=r"missing keys \(1\): e_conv7\.point_conv\.weight.*27 keys"):
-        load_enhancer("zero_dce_pp", weights=path)
+    message = load_error(tmp_path, state, "zero_dce_pp")
+    assert "checkpoint.pth: does not fit enhancer 'zero_dce_pp'" in message
+    assert "missing keys (1): e_conv7.point_conv.weight" in message and "a mapping with 27 keys" in message
 
 
 def test_foreign_checkpoint_names_unexpected_keys(tmp_path):
-    path = tmp_path / "pairlie.pth"
-    torch.save(load_enhancer("pairlie").state_dict(), path)
-    with pytest.raises(CheckpointError, match=r"unexpected keys \(30\): L_net\.L_net\.1\.weight") as err:
-        load_enhancer("ruas", weights=path)
-    assert "missing keys (76)" in str(err.value) and "a mapping with 30 keys" in str(err.value)
+    message = load_error(tmp_path, load_enhancer("pairlie").state_dict(), "ruas")
+    assert "unexpected keys (30): L_net.L_net.1.weight" in message
+    assert "missing keys (76)" in message and "a mapping with 30 keys (L_net.L_net.1.weight" in message
 
 
 def test_shape_mismatch_is_named(tmp_path):
     state = load_enhancer("sci").state_dict()
     state["enhance.in_conv.0.weight"] = torch.zeros(4, 3, 3, 3)
-    path = tmp_path / "wrong.pt"
-    torch.save(state, path)
-    with pytest.raises(CheckpointError, match=r"shape mismatch.*enhance\.in_conv\.0\.weight \(checkpoint \(4, 3, 3, 3\)"):
-        load_enhancer("sci", weights=path)
+    message = load_error(tmp_path, state, "sci")
+    assert "shape mismatch keys (1): enhance.in_conv.0.weight (checkpoint (4, 3, 3, 3), model (3, 3, 3, 3))" in message
 
 
 def test_truncated_checkpoint(tmp_path):

@@ -32,7 +32,17 @@ def _conv3x3(cin: int, cout: int) -> nn.Conv2d:
     return nn.Conv2d(cin, cout, kernel_size=3, stride=1, padding=1)
 
 
-class IlluminationEstimator(nn.Module):
+class SharedBlockTrunk(nn.Module):
+    """``in_conv``, then ``fea = fea + block(fea)`` for each (shared) block, then ``out_conv``."""
+
+    def trunk(self, x: torch.Tensor) -> torch.Tensor:
+        fea = self.in_conv(x)
+        for block in self.blocks:
+            fea = fea + block(fea)
+        return self.out_conv(fea)
+
+
+class IlluminationEstimator(SharedBlockTrunk):
     """The official ``EnhanceNetwork(layers=1, channels=3)``: returns the illumination map."""
 
     def __init__(self, layers: int = 1, channels: int = 3) -> None:
@@ -44,13 +54,10 @@ class IlluminationEstimator(nn.Module):
         self.out_conv = nn.Sequential(_conv3x3(channels, 3), nn.Sigmoid())
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        fea = self.in_conv(x)
-        for block in self.blocks:
-            fea = fea + block(fea)
-        return torch.clamp(self.out_conv(fea) + x, 0.0001, 1.0)
+        return torch.clamp(self.trunk(x) + x, 0.0001, 1.0)
 
 
-class SelfCalibration(nn.Module):
+class SelfCalibration(SharedBlockTrunk):
     """The official ``CalibrateNetwork(layers=3, channels=16)``: returns ``r - out`` (training only)."""
 
     def __init__(self, layers: int = 3, channels: int = 16) -> None:
@@ -68,10 +75,7 @@ class SelfCalibration(nn.Module):
         self.out_conv = nn.Sequential(_conv3x3(channels, 3), nn.Sigmoid())
 
     def forward(self, r: torch.Tensor) -> torch.Tensor:
-        fea = self.in_conv(r)
-        for block in self.blocks:
-            fea = fea + block(fea)
-        return r - self.out_conv(fea)
+        return r - self.trunk(r)
 
 
 def _official_init(module: nn.Module) -> None:
