@@ -10,6 +10,8 @@ import numpy as np
 import pytest
 import torch
 import torch.nn.functional as F
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from PIL import Image
 
 from conftest import shared_path
@@ -229,6 +231,23 @@ def test_ruas_variants_select_the_official_outputs():
         load_enhancer("ruas", variant="night")
 
 
+@pytest.fixture(scope="module")
+def models_at_init():
+    torch.manual_seed(0)
+    return [load_enhancer(name) for name in ("zero_dce_pp", "sci", "ruas")]
+
+
+@settings(max_examples=15, deadline=None)
+@given(h=st.integers(1, 40), w=st.integers(1, 40), seed=st.integers(0, 1000))
+def test_any_size_gives_a_clamped_image_of_that_size(models_at_init, h, w, seed):
+    """Down to 1x1 (Zero-DCE++ pads past the side with replicate, reflect being impossible)."""
+    x = torch.rand(2, 3, h, w, generator=torch.Generator().manual_seed(seed))
+    for model in models_at_init:
+        with torch.no_grad():
+            out = model(x)
+        assert out.shape == x.shape and torch.isfinite(out).all() and out.min() >= 0 and out.max() <= 1
+
+
 def test_batch_equals_single_images():
     model, _ = fixture_model("sci_medium")
     x = torch.cat([night_image(37, 41, seed=s) for s in (1, 2)])
@@ -270,6 +289,23 @@ def test_sci_estimator_only_checkpoint(tmp_path):
     x = night_image(33, 35, seed=2)
     with torch.no_grad():
         assert torch.equal(model(x), full(x))
+
+
+def test_ruas_denoiser_only_checkpoint(tmp_path):
+    """``model/denoise.pt`` (prefix-less denoiser keys) initialises only the denoiser, strictly."""
+    torch.manual_seed(1)
+    source = load_enhancer("ruas")
+    path = tmp_path / "denoise.pt"
+    torch.save(source.denoise_net.state_dict(), path)
+    torch.manual_seed(2)
+    model = load_enhancer("ruas", weights=path)
+    assert all(torch.equal(v, source.denoise_net.state_dict()[k]) for k, v in model.denoise_net.state_dict().items())
+    assert not torch.equal(model.enhance_net.iems[0].cell.c5.weight, source.enhance_net.iems[0].cell.c5.weight)
+    partial = dict(source.denoise_net.state_dict())
+    del partial["stem.bias"]
+    torch.save(partial, path)
+    with pytest.raises(CheckpointError, match=r"denoiser-only checkpoint\): does not fit .*missing keys \(1\): stem\.bias"):
+        load_enhancer("ruas", weights=path)
 
 
 # ---- loading errors ----

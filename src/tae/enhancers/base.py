@@ -45,8 +45,9 @@ class Enhancer(nn.Module):
     target box in crop pixels, NaN rows where none), ``high`` (paired normal-light image), ``low2``
     (a second independent low-light shot of the same scene), ``light`` (light-distribution map)."""
     training_recipe: ClassVar[dict[str, Any]] = {}
-    """The published optimiser settings: ``optimizer`` (adam | adamw), ``lr``, ``weight_decay``,
-    ``grad_clip``, ``batch_size``, ``epochs``, ``crop_size`` (and any method-specific keys)."""
+    """The published optimiser settings: ``optimizer`` (adam | adamw | sgd), ``lr``, ``weight_decay``,
+    ``grad_clip``, ``batch_size``, ``epochs`` (or ``steps``), ``crop_size`` (and optimiser or
+    method-specific keys such as ``betas``, ``eps``, ``momentum``, ``lr_decay``, ``loss_weights``)."""
 
     def enhance(self, x: torch.Tensor) -> torch.Tensor:
         """The method itself on a padded batch; returns the enhanced image (unclamped is fine)."""

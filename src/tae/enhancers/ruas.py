@@ -15,13 +15,15 @@ Output selection follows ``test.py``: the ``lol`` weights give the denoised ``u 
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from pathlib import Path
 from typing import Any, ClassVar
 
 import torch
 import torch.nn.functional as F
 from torch import nn
 
-from tae.enhancers.base import Enhancer, register
+from tae.enhancers.base import Enhancer, load_state_strict, register
 from tae.losses.smoothness import edge_aware_smoothness
 from tae.losses.zero_reference import total_variation_loss
 
@@ -169,6 +171,18 @@ class RUAS(Enhancer):
         if VARIANT_OUTPUT[self.variant] == "illumination":
             return u_list[-1]
         return self.denoise_net(u_list[-1])[0]
+
+    def load_official_state(self, state: Mapping[str, torch.Tensor], source: str | Path) -> None:
+        """Strict load of a full ``ckpt/*.pt``, or of the denoiser-only ``model/denoise.pt``.
+
+        ``model/denoise.pt`` (keys without the ``denoise_net.`` prefix) is what the official
+        ``Network.__init__`` loads before training; the enhancement network keeps its initialisation.
+        """
+        prefixed = any(k.startswith(("enhance_net.", "denoise_net.")) for k in state)
+        if not prefixed and set(state) & set(self.denoise_net.state_dict()):
+            load_state_strict(self.denoise_net, state, f"{source} (denoiser-only checkpoint)")
+        else:
+            load_state_strict(self, state, source)
 
     def training_loss(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """``LossFunction`` + ``DenoiseLossFunction`` of ``model.py`` (unsupervised, low only).
