@@ -103,6 +103,22 @@ def test_sci_loss_uses_the_calibrated_stage_inputs():
     assert load_enhancer("sci", stages=1).stages == 1
 
 
+def test_ycbcr_quirk_flag():
+    g = torch.Generator().manual_seed(8)
+    x = torch.rand(1, 3, 5, 6, generator=g)
+    proper = official_ycbcr(x, quirk=False)
+    mat = torch.tensor([[0.257, -0.148, 0.439], [0.564, -0.291, -0.368], [0.098, 0.439, -0.071]])
+    assert torch.allclose(proper[0, :, 2, 3], x[0, :, 2, 3] @ mat + torch.tensor([16, 128, 128]) / 255)
+    assert not torch.allclose(proper, official_ycbcr(x))
+    low = tiny_batch(5, b=1)
+    for name in ("sci", "ruas"):
+        torch.manual_seed(0)
+        quirk = load_enhancer(name).train().training_loss(low)["loss_smooth"]
+        torch.manual_seed(0)
+        fixed = load_enhancer(name, ycbcr_quirk=False).train().training_loss(low)["loss_smooth"]
+        assert torch.isfinite(fixed) and not torch.isclose(quirk, fixed)
+
+
 def _literal_smoothness(guide, output, per_pixel):
     """The official SmoothLoss written out as its 24 (a, b) slice pairs, in float64."""
     ycc = official_ycbcr(guide.double())

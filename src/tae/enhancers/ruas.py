@@ -138,7 +138,8 @@ class DenoiseNetwork(nn.Module):
 
 @register("ruas")
 class RUAS(Enhancer):
-    """RUAS with the output rule of ``variant`` (``lol`` | ``upe`` | ``dark``), see the module doc."""
+    """RUAS with the output rule of ``variant`` (``lol`` | ``upe`` | ``dark``), see the module doc;
+    ``ycbcr_quirk=False`` computes the smoothness weights from true per-pixel YCbCr."""
 
     training_inputs: ClassVar[tuple[str, ...]] = ("low",)
     training_recipe: ClassVar[dict[str, Any]] = {
@@ -158,11 +159,12 @@ class RUAS(Enhancer):
         "loss_weights": {"fidelity": 0.5, "smooth": 1.0, "denoise_fidelity": 1e-7, "denoise_tv": 1.0},
     }
 
-    def __init__(self, variant: str = "lol") -> None:
+    def __init__(self, variant: str = "lol", ycbcr_quirk: bool = True) -> None:
         super().__init__()
         if variant not in VARIANT_OUTPUT:
             raise ValueError(f"ruas variant: expected one of {sorted(VARIANT_OUTPUT)}, got {variant!r}")
         self.variant = variant
+        self.ycbcr_quirk = bool(ycbcr_quirk)  # the official loss's view(-1, 3) YCbCr (tae.losses.smoothness)
         self.enhance_net = EnhanceNetwork()
         self.denoise_net = DenoiseNetwork()
 
@@ -195,7 +197,7 @@ class RUAS(Enhancer):
         w = self.training_recipe["loss_weights"]
         u_list, t_list = self.enhance_net(low)
         fidelity = F.mse_loss(t_list[-1], low)
-        smooth = edge_aware_smoothness(low, t_list[-1], per_pixel=False)
+        smooth = edge_aware_smoothness(low, t_list[-1], per_pixel=False, ycbcr_quirk=self.ycbcr_quirk)
         u_last = u_list[-1].detach()
         denoised, _ = self.denoise_net(u_last)
         # The official TVLoss normalises by C*(H-1)*W, the Zero-DCE one by (H-1)*W.

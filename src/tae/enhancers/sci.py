@@ -89,7 +89,8 @@ def _official_init(module: nn.Module) -> None:
 
 @register("sci")
 class SCI(Enhancer):
-    """SCI; see the module docstring. ``stages`` is the training unrolling (official default 3)."""
+    """SCI; see the module docstring. ``stages`` is the training unrolling (official default 3);
+    ``ycbcr_quirk=False`` computes the smoothness weights from true per-pixel YCbCr."""
 
     training_inputs: ClassVar[tuple[str, ...]] = ("low",)
     training_recipe: ClassVar[dict[str, Any]] = {
@@ -105,11 +106,12 @@ class SCI(Enhancer):
         "loss_weights": {"fidelity": 1.5, "smooth": 1.0},
     }
 
-    def __init__(self, stages: int = 3) -> None:
+    def __init__(self, stages: int = 3, ycbcr_quirk: bool = True) -> None:
         super().__init__()
         if int(stages) != stages or stages < 1:
             raise ValueError(f"sci stages: expected a positive integer, got {stages!r}")
         self.stages = int(stages)
+        self.ycbcr_quirk = bool(ycbcr_quirk)  # the official loss's view(-1, 3) YCbCr (tae.losses.smoothness)
         # Registered under the official names "enhance" and "calibrate". `Enhancer.enhance` is the
         # interface method (add_module refuses the clash), so the estimator goes into _modules
         # directly and is reached through the `estimator` property.
@@ -150,7 +152,9 @@ class SCI(Enhancer):
         for _ in range(self.stages):
             illumination = self.estimator(stage_input)
             fidelity = fidelity + F.mse_loss(illumination, stage_input)
-            smooth = smooth + edge_aware_smoothness(stage_input, illumination, per_pixel=True)
+            smooth = smooth + edge_aware_smoothness(
+                stage_input, illumination, per_pixel=True, ycbcr_quirk=self.ycbcr_quirk
+            )
             reflectance = torch.clamp(low / illumination, 0.0, 1.0)
             stage_input = low + self.calibrate(reflectance)
         terms = {"loss_fidelity": w["fidelity"] * fidelity, "loss_smooth": w["smooth"] * smooth}

@@ -6,7 +6,8 @@ offsets (each listed twice, as ``a - b`` and ``b - a``) an L1 gradient of the ou
 weights were trained with them:
 
 * the "YCbCr" conversion reshapes the NCHW tensor with ``view(-1, 3)``, so it mixes three
-  *consecutive memory values of one channel plane*, not the three channels of a pixel;
+  *consecutive memory values of one channel plane*, not the three channels of a pixel
+  (``ycbcr_quirk=False`` converts each pixel's RGB instead);
 * the exponent factor is ``-0.005`` in both (RUAS writes ``-1.0 / 2 * sigma * sigma`` with
   ``sigma = 0.1``, an operator-precedence slip; SCI ``-1 / (2 * sigma**2)`` with ``sigma = 10``).
 
@@ -25,11 +26,14 @@ _OFFSETS = ((1, 0), (0, 1), (1, 1), (1, -1), (2, 0), (0, 2), (2, 1), (2, -1), (1
 SMOOTHNESS_FACTOR = -0.005
 
 
-def official_ycbcr(x: torch.Tensor) -> torch.Tensor:
-    """The official ``rgb2yCbCr``: ``x.view(-1, 3) @ M + b`` on the raw NCHW memory (see module doc)."""
+def official_ycbcr(x: torch.Tensor, quirk: bool = True) -> torch.Tensor:
+    """The official ``rgb2yCbCr``: ``x.view(-1, 3) @ M + b`` on the raw NCHW memory (see module doc);
+    ``quirk=False``: the same matrix applied to each pixel's (R, G, B)."""
     b, c, h, w = x.shape
     mat = torch.tensor(_YCBCR_MATRIX, dtype=x.dtype, device=x.device)
     bias = torch.tensor(_YCBCR_BIAS, dtype=x.dtype, device=x.device)
+    if not quirk:
+        return (x.permute(0, 2, 3, 1) @ mat + bias).permute(0, 3, 1, 2)
     return (x.contiguous().reshape(-1, 3) @ mat + bias).reshape(b, c, h, w)
 
 
@@ -43,10 +47,14 @@ def _pair(t: torch.Tensor, dy: int, dx: int) -> tuple[torch.Tensor, torch.Tensor
 
 
 def edge_aware_smoothness(
-    guide: torch.Tensor, output: torch.Tensor, per_pixel: bool, factor: float = SMOOTHNESS_FACTOR
+    guide: torch.Tensor,
+    output: torch.Tensor,
+    per_pixel: bool,
+    factor: float = SMOOTHNESS_FACTOR,
+    ycbcr_quirk: bool = True,
 ) -> torch.Tensor:
     """``SmoothLoss(input=guide, output=output)`` of SCI (``per_pixel=True``) or RUAS (``False``)."""
-    ycc = official_ycbcr(guide)
+    ycc = official_ycbcr(guide, quirk=ycbcr_quirk)
     total = output.new_zeros(())
     for dy, dx in _OFFSETS:
         ga, gb = _pair(ycc, dy, dx)
