@@ -25,6 +25,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from tae.enhancers._dce import dce_trunk
 from tae.enhancers._init import official_normal_init_, seeded_construction
 from tae.enhancers._transformer import PostNormBlock
 from tae.enhancers.base import Enhancer, register
@@ -84,13 +85,7 @@ class HighlightNet(Enhancer):
         """``(enhanced, A = r, t)`` as the official ``forward``; ``t`` keeps pixels with ``v + 1e-6 <= 0.04``."""
         red, green, blue = x[:, 0:1], x[:, 1:2], x[:, 2:3]
         v = (red + green + blue) / 3
-        x1 = F.relu(self.e_conv1(v))
-        x2 = F.relu(self.e_conv2(x1))
-        x3 = F.relu(self.e_conv3(x2))
-        x4 = F.relu(self.e_conv4(x3))
-        x5 = F.relu(self.e_conv5(torch.cat([x3, x4], 1)))
-        x6 = F.relu(self.e_conv6(torch.cat([x2, x5], 1)))
-        r = torch.sigmoid(self.e_conv7(torch.cat([x1, x6], 1)))
+        r = torch.sigmoid(dce_trunk(self, v))
         level = self.levels(v)
         if not self.fix_global_grad:
             level = level.detach()  # the official .item(): no gradient reaches the global branch

@@ -21,6 +21,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from tae.enhancers._dce import dce_trunk
 from tae.enhancers.base import Enhancer, register
 from tae.losses.zero_reference import (
     colour_constancy_loss,
@@ -90,13 +91,7 @@ class ZeroDCEPlusPlus(Enhancer):
     def curve_map(self, x: torch.Tensor, scale_factor: int) -> torch.Tensor:
         """The full-resolution curve map ``A`` (tanh, in [-1, 1]) for ``x`` (H, W multiples of s)."""
         small = x if scale_factor == 1 else F.interpolate(x, scale_factor=1 / scale_factor, mode="bilinear")
-        x1 = F.relu(self.e_conv1(small))
-        x2 = F.relu(self.e_conv2(x1))
-        x3 = F.relu(self.e_conv3(x2))
-        x4 = F.relu(self.e_conv4(x3))
-        x5 = F.relu(self.e_conv5(torch.cat([x3, x4], 1)))
-        x6 = F.relu(self.e_conv6(torch.cat([x2, x5], 1)))
-        curve = torch.tanh(self.e_conv7(torch.cat([x1, x6], 1)))
+        curve = torch.tanh(dce_trunk(self, small))
         if scale_factor == 1:
             return curve
         return F.interpolate(curve, scale_factor=scale_factor, mode="bilinear", align_corners=True)
