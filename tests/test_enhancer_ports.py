@@ -45,7 +45,8 @@ def night_image(h: int, w: int, seed: int) -> torch.Tensor:
 def fixture_model(fixture: str, **extra):
     name, weights, options = FIXTURES[fixture]
     path = shared_path("parity", "enhancers", fixture, weights)
-    return load_enhancer(name, weights=path, **{**options, **extra}), torch.load(path, map_location="cpu", weights_only=True)
+    state = torch.load(path, map_location="cpu", weights_only=True)
+    return load_enhancer(name, weights=path, **{**options, **extra}), state
 
 
 # ---- float64 re-derivations of the official forwards, straight from the state dicts ----
@@ -88,7 +89,7 @@ def ref_sci(x, sd):
 
 
 def _ruas_block(x, sd, prefix, genotype):
-    slots = ["c1_d", "c1_r", "c2_d", "c2_r", "c3_d", "c3_r", "c4"]
+    slots = SLOTS
 
     def op(slot, t):
         kind = genotype[slot]
@@ -110,8 +111,9 @@ def _ruas_block(x, sd, prefix, genotype):
     return _conv(torch.cat([d1, d2, d3, r4], 1), sd, f"{prefix}.c5")
 
 
-IEM = dict(zip(["c1_d", "c1_r", "c2_d", "c2_r", "c3_d", "c3_r", "c4"], ["skip", "res", "resdil", "conv", "conv", "skip", "conv"]))
-NRM = dict(zip(["c1_d", "c1_r", "c2_d", "c2_r", "c3_d", "c3_r", "c4"], ["res", "res", "resdil", "skip", "res", "res", "skip"]))
+SLOTS = ["c1_d", "c1_r", "c2_d", "c2_r", "c3_d", "c3_r", "c4"]
+IEM = dict(zip(SLOTS, ["skip", "res", "resdil", "conv", "conv", "skip", "conv"]))  # genotypes.IEM
+NRM = dict(zip(SLOTS, ["res", "res", "resdil", "skip", "res", "res", "skip"]))  # genotypes.NRM
 
 
 def ref_ruas(y, sd, denoise):
@@ -338,7 +340,8 @@ def test_shape_mismatch_is_named(tmp_path):
     state = load_enhancer("sci").state_dict()
     state["enhance.in_conv.0.weight"] = torch.zeros(4, 3, 3, 3)
     message = load_error(tmp_path, state, "sci")
-    assert "shape mismatch keys (1): enhance.in_conv.0.weight (checkpoint (4, 3, 3, 3), model (3, 3, 3, 3))" in message
+    expected = "shape mismatch keys (1): enhance.in_conv.0.weight (checkpoint (4, 3, 3, 3), model (3, 3, 3, 3))"
+    assert expected in message
 
 
 def test_truncated_checkpoint(tmp_path):

@@ -151,9 +151,8 @@ def load_state_strict(module: nn.Module, state: Mapping[str, torch.Tensor], sour
             if keys:
                 parts.append(f"{label} keys ({len(keys)}): " + ", ".join(keys[:10]) + (" ..." if len(keys) > 10 else ""))
         name = getattr(module, "name", type(module).__name__)
-        raise CheckpointError(
-            f"{source}: does not fit enhancer {name!r}: " + "; ".join(parts) + f"; the file holds {_describe(state)}"
-        )
+        described = f"; the file holds {_describe(state)}"
+        raise CheckpointError(f"{source}: does not fit enhancer {name!r}: " + "; ".join(parts) + described)
     module.load_state_dict(dict(state), strict=True)
 
 

@@ -69,9 +69,10 @@ class SearchBlock(nn.Module):
         for slot, op_name in zip(SLOTS, genotype, strict=True):
             self.add_module(slot, make_op(op_name, channels))
         self.c5 = nn.Conv2d(channels * 4, channels, kernel_size=1)
+        self.act = nn.LeakyReLU(negative_slope=0.05)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        act = lambda t: F.leaky_relu(t, 0.05)  # noqa: E731
+        act = self.act
         d1 = act(self.c1_d(x))
         r1 = act(self.c1_r(x) + x)
         d2 = act(self.c2_d(r1))
