@@ -7,6 +7,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
+from conftest import shared_path
 from tae.enhancers import load_enhancer
 from tae.losses.smoothness import edge_aware_smoothness, official_ycbcr
 
@@ -153,3 +154,26 @@ def test_official_ycbcr_mixes_memory_triples():
     mat = torch.tensor([[0.257, -0.148, 0.439], [0.564, -0.291, -0.368], [0.098, 0.439, -0.071]], dtype=torch.float64)
     expected_y = first @ mat[:, 0] + 16 / 255
     assert torch.isclose(official_ycbcr(x)[0, 0, 0, 0], expected_y)
+
+
+# Loss values of the official training code (Zero-DCE_extension@09f202b lowlight_train.py / Myloss.py,
+# SCI@9d28a3f Network(stage=3)._loss in train mode, RUAS@f621bb1 LossFunction / DenoiseLossFunction,
+# PairLIE@3fd5c15 main.py with utils.py), run once on CPU (torch 2.13, `.cuda()` removed) with the
+# released weights on `torch.rand(shape, generator=seed) * scale` inputs.
+OFFICIAL_LOSSES = [
+    # (fixture, weights, name, options, [(seed, shape, scale) per batch key], term, value)
+    ("zero_dce_pp", "Epoch99.pth", "zero_dce_pp", {}, [(11, (2, 3, 48, 48), 0.3)], "loss", 0.36440885066986084),
+    ("sci_medium", "medium.pt", "sci", {}, [(12, (1, 3, 40, 44), 0.3)], "loss", 16.70517349243164),
+    ("ruas_lol", "lol.pt", "ruas", {}, [(13, (1, 3, 40, 44), 0.3)], "loss_enhance", 0.0048888567835092545),
+    ("ruas_lol", "lol.pt", "ruas", {}, [(13, (1, 3, 40, 44), 0.3)], "loss_denoise", 0.6806719303131104),
+    ("pairlie", "PairLIE.pth", "pairlie", {}, [(14, (1, 3, 40, 44), 0.3), (15, (1, 3, 40, 44), 0.2)], "loss",
+     1.8014031648635864),
+]
+
+
+@pytest.mark.parametrize(("fixture", "weights", "name", "options", "inputs", "term", "value"), OFFICIAL_LOSSES)
+def test_loss_equals_the_official_training_code(fixture, weights, name, options, inputs, term, value):
+    model = load_enhancer(name, weights=shared_path("parity", "enhancers", fixture, weights), **options).train()
+    tensors = [torch.rand(shape, generator=torch.Generator().manual_seed(seed)) * scale for seed, shape, scale in inputs]
+    batch = dict(zip(model.training_inputs, tensors, strict=True))
+    assert model.training_loss(batch)[term].item() == pytest.approx(value, rel=2e-5)
