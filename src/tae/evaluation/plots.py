@@ -117,12 +117,23 @@ def plot_attribute_grid(
 
 
 def write_curve_csv(
-    results: Mapping[str, OPEResult], path: str | Path, curve: str = "success", names: Iterable[str] | None = None
+    results: Mapping[str, OPEResult],
+    path: str | Path,
+    curve: str = "success",
+    names: Iterable[str] | None = None,
+    layout: str = "wide",
 ) -> Path:
-    """Wide CSV: a ``threshold`` column and one column per label (what ``dvc plots`` draws as
-    several series with ``x: threshold`` and ``y: {file: [label, ...]}``)."""
+    """Curve CSV for ``dvc plots``.
+
+    ``wide``: a ``threshold`` column and one column per label (``x: threshold``,
+    ``y: {file: [label, ...]}``). ``long``: columns ``threshold, value, series``, one row per label
+    and threshold, which the pipeline's ``ope_curves`` template colours by series, so a plot
+    definition need not know the labels.
+    """
     if not results:
         raise ValueError("no results to write")
+    if layout not in ("wide", "long"):
+        raise ValueError(f"layout must be wide or long, got {layout!r}")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     labels = list(results)
@@ -131,11 +142,14 @@ def write_curve_csv(
     tmp = path.with_name(f".{path.name}.tmp")
     with tmp.open("w", newline="", encoding="utf-8") as handle:
         writer = csv.writer(handle)
-        writer.writerow(["threshold", *labels])
-        for i, threshold in enumerate(x):
-            writer.writerow([f"{threshold:.6g}", *(f"{col[i]:.6f}" for col in columns)])
+        if layout == "wide":
+            writer.writerow(["threshold", *labels])
+            for i, threshold in enumerate(x):
+                writer.writerow([f"{threshold:.6g}", *(f"{col[i]:.6f}" for col in columns)])
+        else:
+            writer.writerow(["threshold", "value", "series"])
+            for label, col in zip(labels, columns):
+                for threshold, value in zip(x, col):
+                    writer.writerow([f"{threshold:.6g}", f"{value:.6f}", label])
     os.replace(tmp, path)
     return path
-
-
-__all__ = ["CURVES", "curve_x", "plot_attribute_grid", "plot_success_precision", "write_curve_csv"]

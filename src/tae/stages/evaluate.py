@@ -47,7 +47,7 @@ def run(cfg: DictConfig) -> dict:
     for bench in cfg.pipeline.benchmarks:
         cells = {f"{c.tracker}/{c.enhancer}": r for c, r in scored.items() if c.benchmark == bench}
         for curve in CURVES:
-            write_curve_csv(cells, plots / str(bench) / f"{curve}.csv", curve)
+            write_curve_csv(cells, plots / str(bench) / f"{curve}.csv", curve, layout="long")
     for cell in sorted(scored):
         with stage_run("evaluate", {"evaluation": dict(cfg.evaluation)}, _tags(cfg, cell), run_name=f"evaluate/{cell.key}") as run:
             leaf = tree["ope"][cell.benchmark][cell.tracker][cell.enhancer]

@@ -1,0 +1,216 @@
+"""The paper's tables (1–4 layouts), their significance companions, and the speed table.
+
+A table is described by a plain spec (from config), so every paper table is one of two layouts:
+
+* ``tracker_pairs`` (Table 1): for each tracker, a row without and a row with ``enhancer``, the Δ
+  of the second against the first, one column block per benchmark;
+* ``enhancer_rows`` (Tables 2–4): one ``tracker``; a baseline row (the tracker alone) and one
+  ``+<enhancer>`` row per enhancer (or per TAE variant), each compared with the baseline.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tae.evaluation import Comparison, OPEResult
+from tae.evaluation.tables import TableRow, paper_table
+from tae.reporting.grid import Cell
+
+METRIC_NAMES = {"auc": "AUC", "precision": "P", "norm_precision": "NormP."}
+
+
+@dataclass(frozen=True)
+class TableSpec:
+    """One report table: its ``layout`` and what fills it (see the module docstring)."""
+
+    name: str
+    layout: str
+    caption: str = ""
+    tracker: str | None = None
+    trackers: tuple[str, ...] = ()
+    enhancer: str | None = None
+    enhancers: tuple[str, ...] = ()
+    benchmarks: tuple[str, ...] = ()
+    metrics: tuple[str, ...] = ("auc", "precision", "norm_precision")
+    deltas: bool = True
+    include_baseline: bool = True
+    row_header: str = "Trackers"
+    row_labels: Mapping[str, str] = field(default_factory=dict)
+
+    @classmethod
+    def from_config(cls, spec: Mapping[str, Any]) -> TableSpec:
+        data = dict(spec)
+        for key in ("trackers", "enhancers", "benchmarks", "metrics"):
+            if key in data and data[key] is not None:
+                data[key] = tuple(data[key])
+        data["row_labels"] = dict(data.get("row_labels") or {})
+        if data.get("layout") not in ("tracker_pairs", "enhancer_rows"):
+            raise ValueError(f"report table {data.get('name')!r}: layout must be tracker_pairs or enhancer_rows, "
+                             f"got {data.get('layout')!r}")
+        return cls(**data)
+
+
+@dataclass(frozen=True)
+class BuiltRow:
+    """A table row: its label, the cell per benchmark, and the label of the row it is compared with."""
+
+    label: str
+    cells: Mapping[str, Cell]
+    baseline: str | None
+
+
+def build_rows(spec: TableSpec, benchmarks: Sequence[str], trackers: Sequence[str], baseline: str,
+               labels: Mapping[str, str], tracker_labels: Mapping[str, str]) -> list[BuiltRow]:
+    """The rows of ``spec`` over ``benchmarks`` (cells name ``results/<b>/<t>/<e>``)."""
+
+    def name(enhancer: str) -> str:
+        return spec.row_labels.get(enhancer) or labels.get(enhancer) or enhancer
+
+    def tname(tracker: str) -> str:
+        return tracker_labels.get(tracker) or tracker
+
+    def cells(tracker: str, enhancer: str) -> dict[str, Cell]:
+        return {b: Cell(b, tracker, enhancer) for b in benchmarks}
+
+    rows: list[BuiltRow] = []
+    if spec.layout == "tracker_pairs":
+        if not spec.enhancer:
+            raise ValueError(f"report table {spec.name!r}: tracker_pairs needs `enhancer`")
+        for tracker in spec.trackers or trackers:
+            base = tname(tracker)
+            rows.append(BuiltRow(base, cells(tracker, baseline), None))
+            rows.append(BuiltRow(f"{base}(+{name(spec.enhancer)})", cells(tracker, spec.enhancer), base))
+        return rows
+    tracker = spec.tracker or trackers[0]
+    base = tname(tracker)
+    if spec.include_baseline:
+        rows.append(BuiltRow(base, cells(tracker, baseline), None))
+    for enhancer in spec.enhancers:
+        label = name(enhancer) if not spec.include_baseline else f"+{name(enhancer)}"
+        rows.append(BuiltRow(label, cells(tracker, enhancer), base if spec.include_baseline and spec.deltas else None))
+    return rows
+
+
+def render_table(spec: TableSpec, rows: Sequence[BuiltRow], scored: Mapping[Cell, OPEResult], fmt: str) -> str:
+    """The table as the paper prints it (Markdown or LaTeX; Δ in points; best value bold)."""
+    table_rows = [TableRow(r.label, {b: scored[c] for b, c in r.cells.items()}, r.baseline) for r in rows]
+    body = paper_table(table_rows, fmt=fmt, metrics=spec.metrics, deltas=spec.deltas, bold_best=True,
+                       row_header=spec.row_header)
+    if fmt == "latex":
+        caption = spec.caption.replace("%", r"\%")
+        return f"% {spec.name}: {caption}\n" + body
+    return (f"**{spec.name}**: {spec.caption}\n\n" if spec.caption else f"**{spec.name}**\n\n") + body
+
+
+def table_csv(rows: Sequence[BuiltRow], scored: Mapping[Cell, OPEResult], comparisons: Mapping[Cell, Comparison],
+              metrics: Sequence[str]) -> str:
+    """Long CSV of a table: row, benchmark, metric, value, Δ (points), its 95% CI and p-value."""
+    out = io.StringIO()
+    writer = csv.writer(out)
+    writer.writerow(["row", "benchmark", "tracker", "enhancer", "metric", "value", "delta_pp", "ci_low_pp",
+                     "ci_high_pp", "p_value"])
+    for row in rows:
+        for bench, cell in row.cells.items():
+            summary = scored[cell].summary(intervals=False)
+            block = comparisons[cell].block() if cell in comparisons and row.baseline else None
+            for metric in metrics:
+                d = block[metric] if block else None
+                writer.writerow([row.label, bench, cell.tracker, cell.enhancer, metric, f"{summary[metric]:.6f}",
+                                 *(("", "", "", "") if d is None else
+                                   (f"{d['delta_pp']:.4f}", f"{d['ci_pp'][0]:.4f}", f"{d['ci_pp'][1]:.4f}",
+                                    f"{d['p_value']:.4f}"))])
+    return out.getvalue()
+
+
+def significance_table(rows: Sequence[BuiltRow], comparisons: Mapping[Cell, Comparison], metrics: Sequence[str],
+                       fmt: str) -> str:
+    """Companion table: each Δ (points) with its paired-bootstrap 95% interval and p-value."""
+    compared = [(r, b, c) for r in rows if r.baseline for b, c in r.cells.items() if c in comparisons]
+    if not compared:
+        return ""
+    heads = [f"Δ{METRIC_NAMES.get(m, m)} [95% CI], p" for m in metrics]
+    lines: list[str] = []
+    if fmt == "latex":
+        lines += [r"\begin{tabular}{@{} l l " + "c" * len(metrics) + r" @{}}", r"\toprule",
+                  "Row & Benchmark & " + " & ".join(h.replace("Δ", r"$\Delta$").replace("%", r"\%") for h in heads)
+                  + r" \\", r"\midrule"]
+    else:
+        lines += ["| Row | Benchmark | " + " | ".join(heads) + " |", "|:---|:---|" + ":---:|" * len(metrics)]
+    for row, bench, cell in compared:
+        block = comparisons[cell].block()
+        texts = []
+        for m in metrics:
+            d = block[m]
+            star = "*" if d["p_value"] < 0.05 else ""
+            texts.append(f"{d['delta_pp']:+.1f} [{d['ci_pp'][0]:+.1f}, {d['ci_pp'][1]:+.1f}], {d['p_value']:.3f}{star}")
+        label = row.label.replace("_", r"\_") if fmt == "latex" else row.label
+        lines.append(f"{label} & {bench} & " + " & ".join(texts) + r" \\" if fmt == "latex"
+                     else f"| {label} | {bench} | " + " | ".join(texts) + " |")
+    if fmt == "latex":
+        lines += [r"\bottomrule", r"\end{tabular}"]
+    else:
+        lines.append("")
+        lines.append("Δ in percentage points against the row's baseline; paired bootstrap over sequences "
+                     "(the same resampled sequences for both); * p < 0.05.")
+    return "\n".join(lines) + "\n"
+
+
+def speed_rows(enhanced_root: Path, results_root: Path, benchmark: str, enhancers: Sequence[str],
+               trackers: Sequence[str], params: Mapping[str, int]) -> list[dict[str, Any]]:
+    """Per enhancer: parameters, ms per frame (from the enhance stage's timing) and each tracker's FPS with it."""
+    rows = []
+    for enhancer in enhancers:
+        times = [np.loadtxt(p, ndmin=1) for p in sorted((enhanced_root / benchmark / enhancer).glob("*_time.txt"))]
+        ms = float(np.concatenate(times).mean() * 1e3) if times else 0.0
+        row: dict[str, Any] = {"enhancer": enhancer, "params": int(params.get(enhancer, 0)), "ms_per_frame": ms}
+        for tracker in trackers:
+            summary_path = results_root / benchmark / tracker / enhancer / "summary.json"
+            summary = json.loads(summary_path.read_text(encoding="utf-8")) if summary_path.is_file() else {}
+            row[f"fps_{tracker}"] = summary.get("fps_total")
+            row[f"fps_{tracker}_alone"] = summary.get("fps_tracker")
+        rows.append(row)
+    return rows
+
+
+def speed_markdown(rows: Sequence[Mapping[str, Any]], trackers: Sequence[str], budget_fps: float = 30.0) -> str:
+    """The enhancer speed table against the onboard real-time budget."""
+    head = ["Enhancer", "Params", "ms/frame"] + [f"{t} FPS (alone → with enhancer)" for t in trackers]
+    lines = ["| " + " | ".join(head) + " |", "|:---|---:|---:|" + "---:|" * len(trackers)]
+
+    def fps(v: Any) -> str:
+        return "–" if v is None else f"{v:.1f}"
+
+    for r in rows:
+        cells = [r["enhancer"], f"{r['params']:,}", f"{r['ms_per_frame']:.1f}"]
+        for t in trackers:
+            flag = "" if r[f"fps_{t}"] is None or r[f"fps_{t}"] >= budget_fps else " (below 30)"
+            cells.append(f"{fps(r[f'fps_{t}_alone'])} → {fps(r[f'fps_{t}'])}{flag}")
+        lines.append("| " + " | ".join(cells) + " |")
+    lines.append("")
+    lines.append(f"ms/frame: the enhancer alone at the benchmark's resolution (enhance stage timing, CPU unless "
+                 f"configured); FPS: tracker alone → tracker including enhancement; budget {budget_fps:.0f} fps.")
+    return "\n".join(lines) + "\n"
+
+
+def qualitative_choice(scored: Mapping[Cell, OPEResult], benchmark: str, trackers: Sequence[str], enhancer: str,
+                       baseline: str, count: int) -> list[str]:
+    """The ``count`` sequences where ``enhancer`` gains most AUC over ``baseline``, averaged over trackers."""
+    gains: dict[str, list[float]] = {}
+    for tracker in trackers:
+        a, b = scored.get(Cell(benchmark, tracker, enhancer)), scored.get(Cell(benchmark, tracker, baseline))
+        if a is None or b is None:
+            continue
+        auc_a = dict(zip(a.sequences, a.scores()["auc"]))
+        auc_b = dict(zip(b.sequences, b.scores()["auc"]))
+        for name in a.sequences:
+            gains.setdefault(name, []).append(float(auc_a[name] - auc_b[name]))
+    ranked = sorted(gains, key=lambda n: (-float(np.mean(gains[n])), n))
+    return ranked[:count]
