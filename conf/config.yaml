@@ -1,5 +1,6 @@
 # Root config: `tae <stage>` and `dvc exp run` compose this with the groups below.
 defaults:
+  - dataset: synth
   - _self_
 
 seed: 0

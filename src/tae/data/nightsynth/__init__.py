@@ -1,0 +1,183 @@
+"""NightSynth: a procedural night-time UAV tracking benchmark written to disk like a real one.
+
+``build_benchmark(root, preset, seed, n_jobs, **overrides)`` generates it under ``root`` (once;
+resumable per sequence) and returns the ``Benchmark``. Modules: ``scene`` (the town),
+``targets`` (classes, routes, rendering), ``camera`` (UAV ego-motion), ``night`` (low-light and
+sensor model, luma statistics), ``attributes`` (ground truth and the 12 DarkSOT attributes),
+``render`` (one sequence), ``writer`` (the layout).
+"""
+
+from __future__ import annotations
+
+import logging
+import shutil
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+from tqdm import tqdm
+
+from tae.data.frames import write_frame
+from tae.data.index import write_json_atomic
+from tae.data.nightsynth.attributes import compute_attributes, ground_truth
+from tae.data.nightsynth.presets import ATTRIBUTE_NAMES, CATEGORIES, DARKSOT_COUNTS, PRESETS, Preset, resolve_preset
+from tae.data.nightsynth.render import SequenceRenderer
+from tae.data.nightsynth.writer import (
+    FRAME_DIRS,
+    MANIFEST,
+    format_attributes,
+    format_boxes,
+    frame_name,
+    is_complete,
+    publish_sequence,
+    read_benchmark,
+    write_text_atomic,
+)
+from tae.data.sequence import Benchmark
+from tae.errors import DataFormatError
+
+__all__ = ["ATTRIBUTE_NAMES", "CATEGORIES", "PRESETS", "Preset", "build_benchmark", "plan_sequences", "render_sequence"]
+
+GENERATOR_VERSION = 1
+log = logging.getLogger(__name__)
+
+
+def _largest_remainder(weights: np.ndarray, total: int, floor: int) -> np.ndarray:
+    counts = np.full(len(weights), floor if total >= floor * len(weights) else 0)
+    share = weights / weights.sum() * (total - counts.sum())
+    counts += np.floor(share).astype(int)
+    order = np.argsort(-(share - np.floor(share)), kind="stable")
+    counts[order[: total - counts.sum()]] += 1
+    return counts
+
+
+def plan_sequences(preset: Preset, seed: int) -> list[dict[str, Any]]:
+    """Names, classes, splits and lengths of every sequence (deterministic from ``seed``)."""
+    rng = np.random.default_rng([seed, 7_777_777])
+    plan: list[dict[str, Any]] = []
+    numbers = dict.fromkeys(CATEGORIES, 0)
+    for split, total, column in (("train", preset.n_train, 0), ("test", preset.n_test, 1)):
+        weights = np.array([DARKSOT_COUNTS[c][column] for c in CATEGORIES], float)
+        if preset.darksot_proportions or total >= len(CATEGORIES):
+            counts = _largest_remainder(weights, total, 0 if preset.darksot_proportions else 1)
+            classes = [c for c, k in zip(CATEGORIES, counts) for _ in range(k)]
+        else:
+            classes = list(rng.choice(CATEGORIES, size=total, replace=False, p=weights / weights.sum()))
+        for category in classes:
+            numbers[category] += 1
+            name = f"{category.lower().replace('-', '_')}_{numbers[category]:04d}"
+            length = int(rng.integers(preset.min_length, preset.max_length + 1))
+            plan.append({"name": name, "category": str(category), "split": split, "length": length, "index": len(plan)})
+    return plan
+
+
+def render_sequence(root: Path, preset: Preset, seed: int, entry: dict[str, Any]) -> str:
+    """Render one planned sequence into a staging folder, then publish it into ``root``."""
+    cv2.setNumThreads(1)
+    name = entry["name"]
+    staging = root / ".staging" / name
+    shutil.rmtree(staging, ignore_errors=True)
+    for folder in FRAME_DIRS:
+        (staging / folder).mkdir(parents=True)
+    renderer = SequenceRenderer(preset, seed, entry["index"], entry["category"], entry["length"])
+    night_ext = ".jpg" if preset.jpeg_quality else ".png"
+    for t, frame in enumerate(renderer.track_and_frames()):
+        write_frame(staging / "data_seq" / frame_name(t, night_ext), frame.night, preset.jpeg_quality)
+        write_frame(staging / "low2" / frame_name(t, night_ext), frame.low2, preset.jpeg_quality)
+        write_frame(staging / "high" / frame_name(t, ".png"), frame.high)
+        write_frame(staging / "light" / frame_name(t, ".png"), frame.light)
+    track = renderer.track
+    gt = ground_truth(track)
+    attributes = compute_attributes(track)
+    write_text_atomic(staging / "anno.txt", format_boxes(gt))
+    write_text_atomic(staging / "att.txt", format_attributes(attributes))
+    cam = renderer.camera
+    meta = {
+        **entry,
+        "attributes": attributes,
+        "events": renderer.events,
+        "visible": [round(float(v), 4) for v in track.visible],
+        "illumination": [round(float(v), 6) for v in track.illumination],
+        "camera": {
+            "altitude_m": [round(float(v), 3) for v in cam.position[:, 2]],
+            "pitch_deg": [round(float(v), 3) for v in np.degrees(cam.pitch)],
+            "yaw_deg": [round(float(v), 3) for v in np.degrees(cam.yaw)],
+            "focal_px": [round(float(v), 3) for v in cam.focal],
+        },
+        "night": {k: v for k, v in vars(renderer.night_params).items()},
+        "exposure": renderer.exposure,
+    }
+    publish_sequence(root, staging, name, meta)
+    return name
+
+
+def _manifest(preset_name: str, preset: Preset, seed: int, plan: list[dict[str, Any]], complete: bool) -> dict[str, Any]:
+    return {
+        "format": "nightsynth",
+        "generator_version": GENERATOR_VERSION,
+        "preset": preset_name,
+        "seed": int(seed),
+        "params": preset.to_dict(),
+        "attribute_names": list(ATTRIBUTE_NAMES),
+        "sequences": plan,
+        "complete": complete,
+    }
+
+
+def _same_generation(old: dict[str, Any], new: dict[str, Any]) -> bool:
+    keys = ("generator_version", "preset", "seed", "params")
+    return all(old.get(k) == new.get(k) for k in keys)
+
+
+def build_benchmark(root: str | Path, preset: str = "default", seed: int = 0, n_jobs: int = 1, **overrides: Any) -> Benchmark:
+    """Generate NightSynth under ``root`` (unless it is already there, complete, for the same
+    preset/seed/overrides) and return it as a ``Benchmark`` with ``train``/``test`` splits.
+
+    Sequences are rendered in parallel over ``n_jobs`` processes; the files are the same for any
+    ``n_jobs``. A killed run resumes: finished sequences are kept, unfinished ones redone.
+    """
+    root = Path(root)
+    params = resolve_preset(preset, **overrides)
+    plan = plan_sequences(params, seed)
+    manifest_path = root / MANIFEST
+    wanted = _manifest(preset, params, seed, plan, complete=False)
+    if manifest_path.is_file():
+        import json
+
+        try:
+            old = json.loads(manifest_path.read_text(encoding="utf-8"))
+        except json.JSONDecodeError as err:
+            raise DataFormatError(manifest_path, f"invalid JSON ({err.msg})", line=err.lineno) from None
+        if not _same_generation(old, wanted):
+            log.warning("NightSynth at %s was generated with other parameters; regenerating", root)
+            for folder in (*FRAME_DIRS, "anno", "att", "meta", "splits", ".staging"):
+                shutil.rmtree(root / folder, ignore_errors=True)
+            write_json_atomic(manifest_path, wanted)
+    elif root.exists() and any(root.iterdir()):
+        raise DataFormatError(root, f"folder is not empty and holds no {MANIFEST}; refusing to generate NightSynth over other data")
+    else:
+        write_json_atomic(manifest_path, wanted)
+    todo = [e for e in plan if not is_complete(root, e["name"])]
+    if todo:
+        progress = tqdm(total=len(plan), initial=len(plan) - len(todo), desc=f"NightSynth {preset}", unit="seq")
+        if n_jobs > 1 and len(todo) > 1:
+            with ProcessPoolExecutor(max_workers=min(n_jobs, len(todo)), mp_context=get_context("spawn")) as pool:
+                for _ in pool.map(render_sequence, [root] * len(todo), [params] * len(todo), [seed] * len(todo), todo):
+                    progress.update()
+        else:
+            for entry in todo:
+                render_sequence(root, params, seed, entry)
+                progress.update()
+        progress.close()
+    splits = {s: [e["name"] for e in plan if e["split"] == s] for s in ("train", "test")}
+    for split, names in splits.items():
+        write_text_atomic(root / "splits" / f"{split}.txt", "".join(f"{n}\n" for n in names))
+    categories = {e["name"]: e["category"] for e in plan}
+    write_json_atomic(root / "categories.json", categories)
+    write_text_atomic(root / "att" / "README.txt", "One row per sequence, 0/1, columns: " + ",".join(ATTRIBUTE_NAMES) + "\n")
+    shutil.rmtree(root / ".staging", ignore_errors=True)
+    write_json_atomic(manifest_path, {**wanted, "complete": True})
+    return read_benchmark(root, [e["name"] for e in plan], splits, categories, (params.width, params.height))

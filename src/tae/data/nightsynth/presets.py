@@ -1,0 +1,88 @@
+"""NightSynth presets, the DarkSOT category table and the 12 DarkSOT attribute names."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields, replace
+from typing import Any
+
+# DarkSOT attribute order (README Table 1 and the Fig. 5 axis; reference/datasets.md §1.4).
+ATTRIBUTE_NAMES: tuple[str, ...] = ("ARC", "BC", "CR", "TFD", "FOC", "IV", "LR", "OV", "POC", "SOB", "SV", "AV")
+
+# DarkSOT train/test counts per class (reference/datasets.md §1.3), in the README's class order.
+DARKSOT_COUNTS: dict[str, tuple[int, int]] = {
+    "People": (32, 11),
+    "Tricycle": (6, 4),
+    "Bicycle": (12, 5),
+    "Bus": (16, 7),
+    "Truck": (33, 11),
+    "Awning-tricycle": (14, 7),
+    "Motor": (21, 8),
+    "Car": (46, 18),
+    "Van": (12, 5),
+}
+CATEGORIES: tuple[str, ...] = tuple(DARKSOT_COUNTS)
+
+
+@dataclass(frozen=True)
+class Preset:
+    """Everything that sizes a generated benchmark; any field can be overridden by keyword."""
+
+    n_train: int
+    n_test: int
+    min_length: int
+    max_length: int
+    width: int
+    height: int
+    texture_size: int  # side of the static world texture, in texels
+    jpeg_quality: int | None = None  # None: lossless PNG night frames; else JPEG at this quality
+    darksot_proportions: bool = False  # class counts follow DarkSOT's (else: every class in both splits)
+    # Per-sequence probabilities of the scripted events that drive the attributes.
+    p_zoom: float = 0.55  # zoom/altitude ramp (SV)
+    p_turn: float = 0.45  # target turns at a junction (ARC, AV)
+    p_rotate: float = 0.55  # abrupt camera yaw (CR)
+    p_fast: float = 0.45  # fast camera motion bursts (TFD)
+    p_overpass: float = 0.2  # an overpass across the route (FOC)
+    p_trees: float = 0.35  # tree canopy over the route (POC)
+    p_lag: float = 0.3  # camera stops following; the target leaves the view (OV)
+    p_same_class: float = 0.5  # same-class distractors next to the target (SOB)
+    p_crowd: float = 0.15  # a crowd of objects around the target (BC)
+    p_light_change: float = 0.2  # street lights dim or brighten (IV)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+PRESETS: dict[str, Preset] = {
+    # Unit tests: seconds.
+    "tiny": Preset(n_train=2, n_test=2, min_length=20, max_length=20, width=256, height=144, texture_size=768),
+    # The embedded pipeline: 28 sequences of 50-90 frames at 480x270 (see README, "NightSynth").
+    "default": Preset(n_train=16, n_test=12, min_length=50, max_length=90, width=480, height=270, texture_size=1280),
+    # DarkSOT's size and class mix (192/76) at 1280x720, with longer sequences and JPEG frames.
+    "large": Preset(
+        n_train=192,
+        n_test=76,
+        min_length=150,
+        max_length=600,
+        width=1280,
+        height=720,
+        texture_size=2560,
+        jpeg_quality=95,
+        darksot_proportions=True,
+    ),
+}
+
+
+def resolve_preset(name: str, **overrides: Any) -> Preset:
+    """The named preset with ``overrides`` applied; unknown names or keys raise ``ValueError``."""
+    if name not in PRESETS:
+        raise ValueError(f"unknown NightSynth preset {name!r} (known: {', '.join(PRESETS)})")
+    known = {f.name for f in fields(Preset)}
+    unknown = sorted(set(overrides) - known)
+    if unknown:
+        raise ValueError(f"unknown NightSynth option(s) {unknown} (known: {sorted(known)})")
+    preset = replace(PRESETS[name], **overrides)
+    if preset.min_length < 2 or preset.max_length < preset.min_length:
+        raise ValueError(f"need 2 <= min_length <= max_length, got {preset.min_length}, {preset.max_length}")
+    if preset.n_train < 0 or preset.n_test < 1:
+        raise ValueError("need n_train >= 0 and n_test >= 1")
+    return preset

@@ -1,0 +1,248 @@
+"""One sequence: plan the world, the target, distractors and camera, then render every frame."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from tae.data.nightsynth.attributes import Track
+from tae.data.nightsynth.camera import REFERENCE_WIDTH, CameraEvents, CameraTrack, plan_camera
+from tae.data.nightsynth.night import (
+    LUMA,
+    NightParams,
+    auto_exposure,
+    bloom,
+    encode_srgb,
+    expose,
+    illumination_track,
+    sample_night,
+    tone_table,
+)
+from tae.data.nightsynth.presets import CATEGORIES, Preset
+from tae.data.nightsynth.scene import Scene, add_overpass, add_tree, build_scene
+from tae.data.nightsynth.targets import CLASS_SPECS, Agent, Layers, make_agent, plan_route, render_agent
+
+DAYLIGHT = 1.1  # exposure of the normal-light frame (albedo 0.9 → near white)
+SKY_DAY = (0.35, 0.5, 0.8)
+LIGHT_MAP_SCALE = 0.5  # light-map value 1 (sRGB 255) = twice a lamp-pool centre
+MAX_ATTEMPTS = 30
+EVENTS = ("zoom", "turn", "rotate", "fast", "overpass", "trees", "lag", "same_class", "crowd", "light_change")
+
+
+@dataclass
+class Frame:
+    """Everything rendered for one frame."""
+
+    night: np.ndarray
+    low2: np.ndarray
+    high: np.ndarray
+    light: np.ndarray
+    target_alpha: np.ndarray  # (H, W) coverage of the target, before occlusion
+    visible: float
+    illumination: float
+
+
+def initial_size(rng: np.random.Generator, width: int) -> float:
+    """First-box √(w·h) in pixels: log-normal, median 60 px at 1080p-equivalent, within 10-300 px."""
+    return float(np.clip(np.exp(rng.normal(np.log(60.0), 0.65)), 12.0, 280.0)) * width / REFERENCE_WIDTH
+
+
+class SequenceRenderer:
+    """A planned sequence (scene, agents, camera, night) that renders frame ``t`` on demand.
+
+    All randomness comes from ``seed`` and ``index``, so a sequence is the same whatever process
+    renders it.
+    """
+
+    def __init__(self, preset: Preset, seed: int, index: int, category: str, length: int) -> None:
+        if category not in CLASS_SPECS:
+            raise ValueError(f"unknown category {category!r} (known: {', '.join(CATEGORIES)})")
+        rng = np.random.default_rng([seed, index])
+        self.size = (preset.width, preset.height)
+        self.category = category
+        self.n = length
+        for _attempt in range(MAX_ATTEMPTS):  # re-plan until the target starts fully in view and visible
+            self._plan(rng, preset)
+            if self._first_frame_ok():
+                break
+        else:
+            raise RuntimeError(f"NightSynth could not place a visible {category} in sequence {index} (seed {seed})")
+        self.exposure: float | None = None
+        self.noise_seed = int(rng.integers(2**30))
+        self.tone_table = tone_table(self.night_params)
+
+    def _plan(self, rng: np.random.Generator, preset: Preset) -> None:
+        n, category = self.n, self.category
+        spec = CLASS_SPECS[category]
+        events = {k: bool(rng.random() < getattr(preset, f"p_{k}")) for k in EVENTS}
+        self.events = events
+        travel = spec.speed[1] * n / 30.0
+        extent = float(np.clip(travel * 2 + 120, 200, 520))
+        self.scene = scene = build_scene(rng, extent, preset.texture_size)
+        road = scene.roads[int(rng.integers(len(scene.roads)))]
+        direction = int(rng.choice([-1, 1]))
+        xy, heading = plan_route(rng, scene, category, n, events["turn"], road=road, direction=direction)
+        self.target = make_agent(rng, category, xy, heading)
+        start = float(xy[0][1 - road.axis])
+        self.others = self._distractors(rng, scene, road, direction, start, n, events)
+        clear = self.target.size[0] + 4.0  # occluders stay this far from where the target starts
+        if events["overpass"]:
+            t = int(rng.integers(n // 3, max(2 * n // 3, n // 3 + 1)))
+            width = self.target.size[0] + float(rng.uniform(6, 16))
+            if np.linalg.norm(xy[t] - xy[0]) > width / 2 + clear:
+                add_overpass(scene, xy[t], np.array([np.cos(heading[t]), np.sin(heading[t])]), width)
+        if events["trees"]:
+            for _ in range(int(rng.integers(1, 4))):
+                t = int(rng.integers(n // 4, n))
+                radius = float(rng.uniform(0.4, 0.8) * np.sqrt(self.target.size[0] * self.target.size[1]) + 1.0)
+                centre = xy[t] + rng.normal(0, 0.6, 2)
+                if np.linalg.norm(centre - xy[0]) > 1.6 * radius + clear:
+                    add_tree(scene, rng, *centre, radius)
+        camera_events = CameraEvents(events["zoom"], events["rotate"], events["fast"], events["lag"])
+        self.camera = plan_camera(rng, xy, self.size, initial_size(rng, preset.width), self._box_size, camera_events)
+        self.night_params: NightParams = sample_night(rng, n, events["light_change"])
+        self.ambient_scale, self.lamp_scale = illumination_track(rng, self.night_params, n)
+        self.parked = np.array([[p[0], p[1]] for p in scene.parked]).reshape(-1, 2)
+        self.parked_class = [p[3] for p in scene.parked]
+
+    def _first_frame_ok(self) -> bool:
+        box = self.full_box(self.camera, self.target, 0)
+        w, h = self.size
+        if not np.isfinite(box).all() or box[0] < 1 or box[1] < 1 or box[0] + box[2] > w - 1 or box[1] + box[3] > h - 1:
+            return False
+        self.exposure, self.tone_table, self.noise_seed = 1.0, tone_table(self.night_params), 0
+        return self.render(0).visible > 0.97
+
+    def _box_size(self, camera: CameraTrack, t: int) -> float:
+        box = self.full_box(camera, self.target, t)
+        return float(np.sqrt(box[2] * box[3])) if np.isfinite(box).all() else 1.0
+
+    @staticmethod
+    def full_box(camera: CameraTrack, agent: Agent, t: int) -> np.ndarray:
+        uv, depth = camera.project(t, agent.corners(t))
+        if np.any(depth <= 0.5) or not np.isfinite(uv).all():
+            return np.full(4, np.nan)
+        lo, hi = uv.min(axis=0), uv.max(axis=0)
+        return np.array([lo[0], lo[1], hi[0] - lo[0], hi[1] - lo[1]])
+
+    def _distractors(self, rng, scene: Scene, road, direction: int, start: float, n: int, events: dict) -> list[Agent]:
+        others: list[Agent] = []
+
+        def add(category: str, along: float, dirn: int, lane: int, speed: float | None = None) -> None:
+            xy, heading = plan_route(rng, scene, category, n, False, road=road, start=start + along, direction=dirn, lane=lane, speed=speed)
+            others.append(make_agent(rng, category, xy, heading))
+
+        vehicle_classes = [c for c in CATEGORIES if not CLASS_SPECS[c].walkway]
+        if events["same_class"]:
+            speed = float(np.linalg.norm(self.target.xy[-1] - self.target.xy[0]) * 30 / max(n - 1, 1))
+            for _ in range(int(rng.integers(1, 3))):
+                add(self.category, direction * rng.uniform(3, 12) * rng.choice([-1, 1]), direction, int(rng.integers(0, 2)), speed * rng.uniform(0.9, 1.1))
+        if events["crowd"]:
+            for _ in range(int(rng.integers(4, 7))):
+                category = str(rng.choice(["People", "Bicycle", "Motor"] if CLASS_SPECS[self.category].walkway or CLASS_SPECS[self.category].kerb else vehicle_classes))
+                add(category, rng.uniform(-12, 12), direction * int(rng.choice([-1, 1])), int(rng.integers(0, 3)))
+        for _ in range(int(rng.integers(2, 6))):  # ordinary traffic on the same road
+            category = str(rng.choice(list(CATEGORIES), p=_traffic_mix()))
+            add(category, rng.uniform(-60, 60), int(rng.choice([-1, 1])), int(rng.integers(0, 3)))
+        return others
+
+    def track_and_frames(self):
+        """Yield ``Frame`` for every t; afterwards ``self.track`` holds the per-frame target quantities."""
+        n = self.n
+        boxes = np.full((n, 4), np.nan)
+        visible = np.ones(n)
+        illumination = np.zeros(n)
+        neighbours = np.zeros(n, int)
+        same = np.zeros(n, int)
+        for t in range(n):
+            frame = self.render(t)
+            boxes[t] = self.full_box(self.camera, self.target, t)
+            visible[t] = frame.visible
+            illumination[t] = frame.illumination
+            neighbours[t], same[t] = self._neighbours(t, boxes[t])
+            yield frame
+        self.track = Track(
+            boxes=boxes,
+            frame_size=self.size,
+            visible=visible,
+            illumination=illumination,
+            neighbours=neighbours,
+            same_class=same,
+            camera_yaw=self.camera.yaw.copy(),
+            view_azimuth=self.target.heading - self.camera.yaw,
+        )
+
+    def _neighbours(self, t: int, box: np.ndarray) -> tuple[int, int]:
+        if not np.isfinite(box).all():
+            return 0, 0
+        centres = [a.xy[t] for a in self.others] + list(self.parked)
+        classes = [a.category for a in self.others] + self.parked_class
+        if not centres:
+            return 0, 0
+        uv, depth = self.camera.project(t, np.c_[np.array(centres), np.zeros(len(centres))])
+        dist = np.linalg.norm(uv - (box[:2] + box[2:] / 2), axis=1)
+        near = np.nan_to_num(dist, nan=np.inf) < 3 * np.sqrt(box[2] * box[3])
+        return int(near.sum()), int(sum(1 for k, c in zip(near, classes) if k and c == self.category))
+
+    def render(self, t: int) -> Frame:
+        """Render frame ``t`` (clean, two night shots, light map) and measure the target's visibility."""
+        w, h = self.size
+        cam, scene = self.camera, self.scene
+        hom = cam.ground_homography(t, scene.texels_per_metre)
+        warp = lambda tex, value: cv2.warpPerspective(tex, hom, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=value)
+        albedo = warp(scene.albedo, (0.04, 0.04, 0.04, 0))
+        lamp = warp(scene.lamp, (0, 0, 0, 0))
+        emit = warp(scene.emit, (0, 0, 0, 0))
+        occ = warp(scene.occluder, (0, 0, 0, 0))
+        horizon = int(np.clip(np.ceil(cam.horizon_row(t) + 2), 0, h))
+        albedo[:horizon] = 0.0
+        lamp[:horizon] = 0.0
+        emit[:horizon] = 0.0
+        occ[:horizon] = 0.0
+        layers = Layers(albedo=albedo, emit=emit, light=np.zeros_like(albedo), cover=np.zeros((h, w), np.float32))
+        agents = [self.target] + self.others
+        depth = [float(cam.project(t, np.c_[a.xy[t : t + 1], [[0.0]]])[1][0]) for a in agents]
+        target_alpha = np.zeros((h, w), np.float32)
+        over = np.zeros((h, w), np.float32)
+        drawn_target = False
+        for k in np.argsort(depth)[::-1]:
+            alpha, (y0, x0) = render_agent(agents[k], t, cam, layers, night=True)
+            if alpha is None:
+                drawn_target |= k == 0
+                continue
+            region = (slice(y0, y0 + alpha.shape[0]), slice(x0, x0 + alpha.shape[1]))
+            if k == 0:
+                target_alpha[region] = alpha
+                drawn_target = True
+            elif drawn_target:
+                over[region] = 1 - (1 - over[region]) * (1 - alpha)
+        a = occ[..., 3:4]
+        albedo = albedo * (1 - a) + occ[..., :3] * a
+        emit = layers.emit * (1 - a)
+        local = layers.light * (1 - a)
+        over = 1 - (1 - over) * (1 - a[..., 0])
+        total = float(target_alpha.sum())
+        visible = float((target_alpha * (1 - over)).sum() / total) if total > 0 else 0.0
+        p = self.night_params
+        ambient = self.ambient_scale[t] * p.ambient * np.array(p.ambient_colour, np.float32)
+        irradiance = ambient + self.lamp_scale[t] * lamp + local
+        glow = bloom(emit, p.bloom, w)
+        radiance = albedo * irradiance + emit + glow
+        radiance[:horizon] += (ambient * 0.3)[None, None, :]
+        if self.exposure is None:
+            self.exposure = auto_exposure(radiance, p)
+        night = expose(radiance, self.exposure, p, self.noise_seed + 2 * t, self.tone_table)
+        low2 = expose(radiance, self.exposure * p.second_exposure, p, self.noise_seed + 2 * t + 1, self.tone_table)
+        high = encode_srgb(albedo * DAYLIGHT)
+        high[:horizon] = encode_srgb(np.array(SKY_DAY))
+        light = encode_srgb((self.lamp_scale[t] * lamp + local + emit + glow) * LIGHT_MAP_SCALE)
+        target_lamp = float(scene.sample(scene.lamp, self.target.xy[t : t + 1])[0] @ LUMA)
+        illumination = float(ambient @ LUMA + self.lamp_scale[t] * target_lamp)
+        return Frame(night, low2, high, light, target_alpha, visible, illumination)
+
+
+def _traffic_mix() -> list[float]:
+    weights = np.array([3, 1, 1, 1, 1, 1, 2, 6, 1.5], float)
+    return list(weights / weights.sum())
