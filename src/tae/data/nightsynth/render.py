@@ -191,11 +191,11 @@ class SequenceRenderer:
         w, h = self.size
         cam, scene = self.camera, self.scene
         hom = cam.ground_homography(t, scene.texels_per_metre)
-        warp = lambda tex, value: cv2.warpPerspective(tex, hom, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=value)
-        albedo = warp(scene.albedo, (0.04, 0.04, 0.04, 0))
-        lamp = warp(scene.lamp, (0, 0, 0, 0))
-        emit = warp(scene.emit, (0, 0, 0, 0))
-        occ = warp(scene.occluder, (0, 0, 0, 0))
+        # Beyond its edge the town continues mirrored, so high, oblique views see no border.
+        albedo, lamp, emit, occ = (
+            cv2.warpPerspective(tex, hom, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT_101)
+            for tex in (scene.albedo, scene.lamp, scene.emit, scene.occluder)
+        )
         horizon = int(np.clip(np.ceil(cam.horizon_row(t) + 2), 0, h))
         albedo[:horizon] = 0.0
         lamp[:horizon] = 0.0
