@@ -27,12 +27,15 @@ class CameraTrack:
     focal: np.ndarray  # (N,) pixels
     size: tuple[int, int]  # (width, height)
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_rotations", rotations(self.yaw, self.pitch))
+
     def __len__(self) -> int:
         return len(self.yaw)
 
     def rotation(self, t: int) -> np.ndarray:
         """World-to-camera rotation (rows: image right, image down, optical axis)."""
-        return rotation(self.yaw[t], self.pitch[t])
+        return self._rotations[t]
 
     def intrinsics(self, t: int) -> np.ndarray:
         w, h = self.size
@@ -59,11 +62,13 @@ class CameraTrack:
         return self.size[1] / 2 - self.focal[t] * np.tan(self.pitch[t])
 
 
-def rotation(yaw: float, pitch: float) -> np.ndarray:
-    forward = np.array([np.cos(pitch) * np.cos(yaw), np.cos(pitch) * np.sin(yaw), -np.sin(pitch)])
-    right = np.array([np.sin(yaw), -np.cos(yaw), 0.0])
+def rotations(yaw: np.ndarray, pitch: np.ndarray) -> np.ndarray:
+    """``(N, 3, 3)`` world-to-camera rotations for per-frame yaw and pitch (no roll)."""
+    yaw, pitch = np.asarray(yaw, float), np.asarray(pitch, float)
+    forward = np.stack([np.cos(pitch) * np.cos(yaw), np.cos(pitch) * np.sin(yaw), -np.sin(pitch)], axis=-1)
+    right = np.stack([np.sin(yaw), -np.cos(yaw), np.zeros_like(yaw)], axis=-1)
     down = np.cross(forward, right)
-    return np.stack([right, down, forward])
+    return np.stack([right, down, forward], axis=-2)
 
 
 def _ramp(n: int, start: int, duration: int) -> np.ndarray:

@@ -41,14 +41,14 @@ def sample_night(rng: np.random.Generator, n: int, light_change: bool) -> NightP
         start = int(rng.integers(2, max(n - duration - 2, 3)))
         change = (start, duration, float(rng.choice([rng.uniform(0.1, 0.3), rng.uniform(3.5, 6.0)])))
     return NightParams(
-        ambient=float(np.exp(rng.uniform(np.log(0.004), np.log(0.03)))),
+        ambient=float(np.exp(rng.uniform(np.log(0.003), np.log(0.02)))),
         ambient_colour=tuple(float(v) for v in rng.uniform([0.7, 0.8, 1.0], [0.9, 0.95, 1.2])),
-        target_mean_luma=float(np.clip(np.exp(rng.normal(np.log(22.0), 0.5)), 7.0, 70.0)),
+        target_mean_luma=float(np.clip(np.exp(rng.normal(np.log(24.0), 0.55)), 7.0, 70.0)),
         second_exposure=float(np.exp(rng.uniform(np.log(0.5), np.log(2.0)))),
         full_well=float(np.exp(rng.uniform(np.log(800), np.log(6000)))),
         read_noise=float(rng.uniform(1.0, 4.0)),
         black_level=float(rng.uniform(0.002, 0.01)),
-        gamma=float(rng.uniform(2.0, 2.6)),
+        gamma=float(rng.uniform(1.7, 2.2)),
         bloom=float(rng.uniform(0.05, 0.2)),
         light_change=change,
         flicker=float(rng.uniform(0.0, 0.01)),
@@ -80,7 +80,7 @@ LUT_SIZE = 65536  # tone curves are applied through lookup tables over linear fu
 
 def tone_table(params: NightParams) -> np.ndarray:
     """The 8-bit output for each of ``LUT_SIZE`` linear levels: black point, then gamma."""
-    black = params.black_level * 1.5
+    black = params.black_level
     x = np.clip((np.arange(LUT_SIZE) / (LUT_SIZE - 1) - black) / (1.0 - black), 0.0, 1.0)
     return np.round(255.0 * x ** (1.0 / params.gamma)).astype(np.uint8)
 

@@ -45,8 +45,8 @@ class Frame:
 
 
 def initial_size(rng: np.random.Generator, width: int) -> float:
-    """First-box √(w·h) in pixels: log-normal, median 60 px at 1080p-equivalent, within 10-300 px."""
-    return float(np.clip(np.exp(rng.normal(np.log(60.0), 0.65)), 12.0, 280.0)) * width / REFERENCE_WIDTH
+    """First-box √(w·h) in pixels: log-normal, median 75 px at 1080p-equivalent, within 12-280 px."""
+    return float(np.clip(np.exp(rng.normal(np.log(75.0), 0.65)), 12.0, 280.0)) * width / REFERENCE_WIDTH
 
 
 class SequenceRenderer:
@@ -192,10 +192,14 @@ class SequenceRenderer:
         cam, scene = self.camera, self.scene
         hom = cam.ground_homography(t, scene.texels_per_metre)
         # Beyond its edge the town continues mirrored, so high, oblique views see no border.
-        albedo, lamp, emit, occ = (
+        albedo, emit, occ = (
             cv2.warpPerspective(tex, hom, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT_101)
-            for tex in (scene.albedo, scene.lamp, scene.emit, scene.occluder)
+            for tex in (scene.albedo, scene.emit, scene.occluder)
         )
+        # Lamp irradiance is smooth: warped at half resolution, then upsampled.
+        half = np.diag([0.5, 0.5, 1.0]) @ hom
+        lamp = cv2.warpPerspective(scene.lamp, half, (w // 2, h // 2), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT_101)
+        lamp = cv2.resize(lamp, (w, h), interpolation=cv2.INTER_LINEAR)
         horizon = int(np.clip(np.ceil(cam.horizon_row(t) + 2), 0, h))
         albedo[:horizon] = 0.0
         lamp[:horizon] = 0.0
@@ -205,39 +209,53 @@ class SequenceRenderer:
         agents = [self.target] + self.others
         depth = [float(cam.project(t, np.c_[a.xy[t : t + 1], [[0.0]]])[1][0]) for a in agents]
         target_alpha = np.zeros((h, w), np.float32)
-        over = np.zeros((h, w), np.float32)
-        drawn_target = False
+        over = np.zeros((h, w), np.float32)  # coverage of whatever is drawn in front of the target
+        target_region = None
         for k in np.argsort(depth)[::-1]:
             alpha, (y0, x0) = render_agent(agents[k], t, cam, layers, night=True)
             if alpha is None:
-                drawn_target |= k == 0
                 continue
             region = (slice(y0, y0 + alpha.shape[0]), slice(x0, x0 + alpha.shape[1]))
             if k == 0:
                 target_alpha[region] = alpha
-                drawn_target = True
-            elif drawn_target:
+                target_region = region
+            elif target_region is not None:
                 over[region] = 1 - (1 - over[region]) * (1 - alpha)
+        albedo, emit, local = layers.albedo, layers.emit, layers.light
         a = occ[..., 3:4]
-        albedo = albedo * (1 - a) + occ[..., :3] * a
-        emit = layers.emit * (1 - a)
-        local = layers.light * (1 - a)
-        over = 1 - (1 - over) * (1 - a[..., 0])
-        total = float(target_alpha.sum())
-        visible = float((target_alpha * (1 - over)).sum() / total) if total > 0 else 0.0
+        if a.max() > 0:  # trees or a bridge in view: they cover the ground, the lights and the agents
+            keep = 1 - a
+            albedo *= keep
+            albedo += occ[..., :3] * a
+            emit *= keep
+            local *= keep
+            over = 1 - (1 - over) * keep[..., 0]
+        visible = 0.0
+        if target_region is not None and target_alpha[target_region].sum() > 0:
+            roi = target_alpha[target_region]
+            visible = float((roi * (1 - over[target_region])).sum() / roi.sum())
         p = self.night_params
         ambient = self.ambient_scale[t] * p.ambient * np.array(p.ambient_colour, np.float32)
-        irradiance = ambient + self.lamp_scale[t] * lamp + local
         glow = bloom(emit, p.bloom, w)
-        radiance = albedo * irradiance + emit + glow
+        sources = lamp  # local sources' irradiance, reused in place: lamps (scaled) + vehicle lamps
+        sources *= np.float32(self.lamp_scale[t])
+        sources += local
+        radiance = sources + ambient
+        radiance *= albedo
+        radiance += emit
+        radiance += glow
         radiance[:horizon] += (ambient * 0.3)[None, None, :]
         if self.exposure is None:
             self.exposure = auto_exposure(radiance, p)
         night = expose(radiance, self.exposure, p, self.noise_seed + 2 * t, self.tone_table)
         low2 = expose(radiance, self.exposure * p.second_exposure, p, self.noise_seed + 2 * t + 1, self.tone_table)
-        high = encode_srgb(albedo * DAYLIGHT)
-        high[:horizon] = encode_srgb(np.array(SKY_DAY))
-        light = encode_srgb((self.lamp_scale[t] * lamp + local + emit + glow) * LIGHT_MAP_SCALE)
+        albedo *= np.float32(DAYLIGHT)
+        high = encode_srgb(albedo)
+        high[:horizon] = encode_srgb(np.array(SKY_DAY, np.float32))
+        sources += emit
+        sources += glow
+        sources *= np.float32(LIGHT_MAP_SCALE)
+        light = encode_srgb(sources)
         target_lamp = float(scene.sample(scene.lamp, self.target.xy[t : t + 1])[0] @ LUMA)
         illumination = float(ambient @ LUMA + self.lamp_scale[t] * target_lamp)
         return Frame(night, low2, high, light, target_alpha, visible, illumination)

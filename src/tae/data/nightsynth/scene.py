@@ -24,6 +24,7 @@ CONCRETE = (0.3, 0.29, 0.27)
 LAMP_COLOURS = {"sodium": (1.0, 0.6, 0.25), "led": (0.92, 0.93, 1.0), "warm": (1.0, 0.82, 0.6)}
 NEON = ((1.0, 0.15, 0.6), (0.2, 0.5, 1.0), (0.2, 1.0, 0.5), (1.0, 0.9, 0.7), (1.0, 0.4, 0.1))
 SIDEWALK_WIDTH = 3.5
+LAMP_GRID = 4  # lamp irradiance is smooth: it is accumulated on a 4× coarser grid, then upsampled
 
 
 @dataclass(frozen=True)
@@ -127,11 +128,11 @@ def build_scene(rng: np.random.Generator, extent: float, texture_size: int) -> S
         extent=extent,
         texels_per_metre=ppm,
         albedo=albedo,
-        lamp=np.zeros((size, size, 3), np.float32),
+        lamp=np.zeros((size // LAMP_GRID, size // LAMP_GRID, 3), np.float32),
         emit=np.zeros((size, size, 3), np.float32),
         occluder=np.zeros((size, size, 4), np.float32),
         roads=[],
-        lamp_height=float(rng.uniform(7, 11)),
+        lamp_height=float(rng.uniform(5, 9)),
     )
     paint = _Painter(scene)
     xs = _road_positions(rng, extent)
@@ -157,6 +158,7 @@ def build_scene(rng: np.random.Generator, extent: float, texture_size: int) -> S
     lamp_colour = np.array(LAMP_COLOURS[str(rng.choice(list(LAMP_COLOURS)))], np.float32)
     for road in scene.roads:
         _street_lamps(rng, scene, paint, road, lamp_colour)
+    scene.lamp = cv2.resize(scene.lamp, (size, size), interpolation=cv2.INTER_LINEAR)
     return scene
 
 
@@ -219,12 +221,12 @@ def _fill_block(rng: np.random.Generator, scene: Scene, paint: _Painter, x0: flo
             for _ in range(int(rng.integers(0, 6))):  # rooftop units
                 ux, uy = rng.uniform(bx + 1, max(bx1 - 3, bx + 1.1)), rng.uniform(by + 1, max(by1 - 3, by + 1.1))
                 paint.rect(scene.albedo, ux, uy, ux + rng.uniform(1, 3), uy + rng.uniform(1, 3), tuple(rng.uniform(0.15, 0.5, 3)))
-            if rng.random() < 0.45:  # a lit sign or neon strip along one roof edge
+            if rng.random() < 0.6:  # a lit sign or neon strip along one roof edge
                 colour = np.array(NEON[int(rng.integers(len(NEON)))]) * rng.uniform(3, 12)
                 if rng.random() < 0.5:
-                    paint.rect(scene.emit, bx, by, bx1, by + 0.5, tuple(colour))
+                    paint.rect(scene.emit, bx, by, bx1, by + 0.8, tuple(colour))
                 else:
-                    paint.rect(scene.emit, bx, by, bx + 0.5, by1, tuple(colour))
+                    paint.rect(scene.emit, bx, by, bx + 0.8, by1, tuple(colour))
             for _ in range(int(rng.poisson(2))):  # skylights and rooftop lamps
                 paint.disc(scene.emit, rng.uniform(bx, bx1), rng.uniform(by, by1), 0.4, tuple([rng.uniform(2, 8)] * 3))
     elif kind == "parking":
@@ -295,7 +297,8 @@ def add_overpass(scene: Scene, centre: np.ndarray, direction: np.ndarray, width:
 
 def _lamp_pool(scene: Scene, x: float, y: float, height: float, colour: np.ndarray) -> None:
     """Add one lamp's ground irradiance, E(r) ∝ (1 + r²/h²)^(-3/2) (a point source h metres up)."""
-    ppm, size = scene.texels_per_metre, scene.lamp.shape[0]
+    size = scene.lamp.shape[0]
+    ppm = size / scene.extent  # the coarse grid while the town is built, full resolution afterwards
     reach = int(3 * height * ppm)
     cx, cy = x * ppm, y * ppm
     i0, i1 = max(int(cy) - reach, 0), min(int(cy) + reach + 1, size)
@@ -317,6 +320,6 @@ def _street_lamps(rng: np.random.Generator, scene: Scene, paint: _Painter, road:
                 continue
             offset = road.centre + side * (road.width / 2 + 0.8)
             x, y = (offset, s) if road.axis == 0 else (s, offset)
-            strength = rng.uniform(0.7, 1.3)
+            strength = rng.uniform(0.6, 1.6)
             _lamp_pool(scene, x, y, scene.lamp_height, colour * strength)
-            paint.disc(scene.emit, x, y, 0.35, tuple(colour * 40.0 * strength))
+            paint.disc(scene.emit, x, y, 0.5, tuple(colour * 60.0 * strength))
