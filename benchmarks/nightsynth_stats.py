@@ -68,6 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     presets = args.presets + (["large"] if args.large else [])
     columns: dict[str, dict[str, float]] = {}
     speed: dict[str, str] = {}
+    attributes: dict[str, str] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for preset in presets:
             start = time.perf_counter()
@@ -77,6 +78,14 @@ def main(argv: list[str] | None = None) -> int:
             w, h = next(iter(benchmark)).frame_size
             speed[preset] = f"{len(benchmark)} seqs, {frames} frames at {w}x{h}: {seconds:.1f} s, {frames / seconds:.1f} frames/s ({args.n_jobs} jobs)"
             columns[preset] = luma_statistics(s.frame(i) for s in benchmark for i in range(0, len(s), 3))
+            counts = {a: sum(s.attributes[a] for s in benchmark) for a in benchmark.attribute_names}
+            absent = sum(int((~np.isfinite(s.gt).all(axis=1)).sum()) for s in benchmark)
+            sizes = np.array([np.sqrt(s.gt[0, 2] * s.gt[0, 3]) * 1920 / w for s in benchmark])
+            attributes[preset] = (
+                "attributes (sequences): " + ", ".join(f"{a} {k}" for a, k in counts.items())
+                + f"; NaN rows {absent}/{frames}; first-box sqrt(w*h) at 1080p-equivalent: "
+                + f"p10 {np.percentile(sizes, 10):.0f}, median {np.median(sizes):.0f}, p90 {np.percentile(sizes, 90):.0f} px"
+            )
             if args.image and preset == presets[-1]:
                 montage(benchmark, args.image)
     if args.real.is_dir():
@@ -87,6 +96,7 @@ def main(argv: list[str] | None = None) -> int:
     print("Generation speed")
     for preset, line in speed.items():
         print(f"  {preset}: {line}")
+        print(f"    {attributes[preset]}")
     print()
     names = list(columns)
     print("| statistic | " + " | ".join(names) + " |")

@@ -151,3 +151,8 @@ def test_tiny_luma_statistics_near_real_night(tiny):
     assert 0.35 <= stats["below_20_median"] <= 0.85
     assert 60 <= stats["p99_luma_median"] <= 250
     assert 0.01 <= stats["log_average_median"] <= 0.15
+
+
+def test_dataset_config_keys_are_accepted(tmp_path):
+    with pytest.raises(ValueError, match="nightsynth"):
+        build_benchmark(tmp_path / "x", preset="tiny", name="synth", format="darksot")

@@ -140,6 +140,10 @@ def build_benchmark(root: str | Path, preset: str = "default", seed: int = 0, n_
     ``n_jobs``. A killed run resumes: finished sequences are kept, unfinished ones redone.
     """
     root = Path(root)
+    # A dataset config may pass its own ``name`` and ``format`` along; they are not generation options.
+    overrides.pop("name", None)
+    if overrides.pop("format", "nightsynth") != "nightsynth":
+        raise ValueError("build_benchmark generates format 'nightsynth' only")
     params = resolve_preset(preset, **overrides)
     plan = plan_sequences(params, seed)
     manifest_path = root / MANIFEST

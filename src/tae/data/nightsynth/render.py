@@ -221,7 +221,9 @@ class SequenceRenderer:
                 target_region = region
             elif target_region is not None:
                 over[region] = 1 - (1 - over[region]) * (1 - alpha)
-        albedo, emit, local = layers.albedo, layers.emit, layers.light
+        albedo, emit = layers.albedo, layers.emit
+        # Vehicle lamp beams are soft-edged: blur the drawn trapezoids (scaled with the frame width).
+        local = cv2.GaussianBlur(layers.light, (0, 0), 2.0 * w / 640.0)
         a = occ[..., 3:4]
         if a.max() > 0:  # trees or a bridge in view: they cover the ground, the lights and the agents
             keep = 1 - a

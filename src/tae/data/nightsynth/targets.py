@@ -237,5 +237,5 @@ def _draw_lights(agent: Agent, t: int, camera: CameraTrack, layers: Layers) -> N
         if x1 <= x0 or y1 <= y0:
             continue
         overlay = np.zeros((y1 - y0, x1 - x0, 3), np.float32)
-        _fill(overlay, uv - [x0, y0], (0.45, 0.44, 0.4))
+        _fill(overlay, uv - [x0, y0], (0.2, 0.19, 0.17))
         layers.light[y0:y1, x0:x1] += overlay * (1 - layers.cover[y0:y1, x0:x1, None])
