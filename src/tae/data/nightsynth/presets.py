@@ -37,11 +37,11 @@ class Preset:
     jpeg_quality: int | None = None  # None: lossless PNG night frames; else JPEG at this quality
     darksot_proportions: bool = False  # class counts follow DarkSOT's (else: every class in both splits)
     # Per-sequence probabilities of the scripted events that drive the attributes.
-    p_zoom: float = 0.55  # zoom/altitude ramp (SV)
+    p_zoom: float = 0.65  # zoom/altitude ramp (SV)
     p_turn: float = 0.45  # target turns at a junction (ARC, AV)
     p_rotate: float = 0.55  # abrupt camera yaw (CR)
-    p_fast: float = 0.45  # fast camera motion bursts (TFD)
-    p_overpass: float = 0.2  # an overpass across the route (FOC)
+    p_fast: float = 0.3  # fast camera motion bursts (TFD)
+    p_overpass: float = 0.3  # an overpass across the route (FOC)
     p_trees: float = 0.35  # tree canopy over the route (POC)
     p_lag: float = 0.3  # camera stops following; the target leaves the view (OV)
     p_same_class: float = 0.5  # same-class distractors next to the target (SOB)

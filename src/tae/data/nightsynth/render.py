@@ -205,7 +205,7 @@ class SequenceRenderer:
         lamp[:horizon] = 0.0
         emit[:horizon] = 0.0
         occ[:horizon] = 0.0
-        layers = Layers(albedo=albedo, emit=emit, light=np.zeros_like(albedo), cover=np.zeros((h, w), np.float32))
+        layers = Layers(albedo=albedo, emit=emit, light=np.zeros_like(albedo))
         agents = [self.target] + self.others
         depth = [float(cam.project(t, np.c_[a.xy[t : t + 1], [[0.0]]])[1][0]) for a in agents]
         target_alpha = np.zeros((h, w), np.float32)
@@ -221,9 +221,7 @@ class SequenceRenderer:
                 target_region = region
             elif target_region is not None:
                 over[region] = 1 - (1 - over[region]) * (1 - alpha)
-        albedo, emit = layers.albedo, layers.emit
-        # Vehicle lamp beams are soft-edged: blur the drawn trapezoids (scaled with the frame width).
-        local = cv2.GaussianBlur(layers.light, (0, 0), 2.0 * w / 640.0)
+        albedo, emit, local = layers.albedo, layers.emit, layers.light
         a = occ[..., 3:4]
         if a.max() > 0:  # trees or a bridge in view: they cover the ground, the lights and the agents
             keep = 1 - a

@@ -164,7 +164,6 @@ class Layers:
     albedo: np.ndarray  # (H, W, 3)
     emit: np.ndarray  # (H, W, 3)
     light: np.ndarray  # (H, W, 3) local illumination from vehicle lamps
-    cover: np.ndarray  # (H, W) coverage of everything drawn so far above the ground
 
 
 def _fill(canvas: np.ndarray, points: np.ndarray, value: float | tuple) -> None:
@@ -207,8 +206,6 @@ def render_agent(agent: Agent, t: int, camera: CameraTrack, layers: Layers, nigh
     a = alpha[..., None]
     layers.albedo[region] = layers.albedo[region] * (1 - a) + colour  # colour is premultiplied by coverage
     layers.emit[region] *= 1 - a
-    layers.light[region] *= 1 - a
-    layers.cover[region] = 1 - (1 - layers.cover[region]) * (1 - alpha)
     if night and agent.headlights:
         _draw_lights(agent, t, camera, layers)
     return alpha, (cy0, cx0)
@@ -222,20 +219,30 @@ def _draw_lights(agent: Agent, t: int, camera: CameraTrack, layers: Layers) -> N
             if d > 0.5 and np.isfinite(u) and -5 < u < camera.size[0] + 5 and -5 < v < camera.size[1] + 5:
                 radius = max(0.12 * camera.focal[t] / d, 0.6)
                 cv2.circle(layers.emit, (int(round(u * 16 - 8)), int(round(v * 16 - 8))), max(int(radius * 16), 8), colour, -1, cv2.LINE_AA, 4)
-    # Light cast on the road ahead: three nested trapezoids, so irradiance falls off with distance.
+    # Light cast on the road ahead: three nested trapezoids (irradiance falls off with distance),
+    # blurred in proportion to their size on screen so the beam has soft edges.
     length, width, _ = agent.size
     c, s = np.cos(agent.heading[t]), np.sin(agent.heading[t])
     rot = np.array([[c, s], [-s, c]])
+    quads = []
     for reach in (7.0, 14.0, 22.0):
         quad = np.array([[length / 2, -width / 2], [length / 2, width / 2], [length / 2 + reach, width / 2 + reach * 0.3], [length / 2 + reach, -width / 2 - reach * 0.3]]) @ rot + agent.xy[t]
         uv, depth = camera.project(t, np.c_[quad, np.zeros(4)])
         if not (np.all(depth > 0.5) and np.isfinite(uv).all()):
-            continue
-        h, w = layers.light.shape[:2]
-        x0, y0 = max(int(np.floor(uv[:, 0].min())), 0), max(int(np.floor(uv[:, 1].min())), 0)
-        x1, y1 = min(int(np.ceil(uv[:, 0].max())) + 1, w), min(int(np.ceil(uv[:, 1].max())) + 1, h)
-        if x1 <= x0 or y1 <= y0:
-            continue
-        overlay = np.zeros((y1 - y0, x1 - x0, 3), np.float32)
-        _fill(overlay, uv - [x0, y0], (0.2, 0.19, 0.17))
-        layers.light[y0:y1, x0:x1] += overlay * (1 - layers.cover[y0:y1, x0:x1, None])
+            return
+        quads.append(uv)
+    h, w = layers.light.shape[:2]
+    lo, hi = quads[-1].min(axis=0), quads[-1].max(axis=0)
+    sigma = 0.1 * float(np.hypot(*(hi - lo))) + 0.5
+    pad = int(np.ceil(2.5 * sigma))
+    x0, y0 = max(int(np.floor(lo[0])) - pad, 0), max(int(np.floor(lo[1])) - pad, 0)
+    x1, y1 = min(int(np.ceil(hi[0])) + pad + 1, w), min(int(np.ceil(hi[1])) + pad + 1, h)
+    if x1 <= x0 or y1 <= y0 or (x1 - x0) * (y1 - y0) > 4 * w * h:
+        return
+    overlay = np.zeros((y1 - y0, x1 - x0, 3), np.float32)
+    for uv in quads:
+        beam = np.zeros_like(overlay)
+        _fill(beam, uv - [x0, y0], (0.2, 0.19, 0.17))
+        overlay += beam
+    overlay = cv2.GaussianBlur(overlay, (0, 0), sigma)
+    layers.light[y0:y1, x0:x1] += overlay  # it lights the road and whatever stands on it
