@@ -36,7 +36,7 @@ ROWS = [
 DARKTRACK_110 = {"mean_luma_median": 23.5, "mean_luma_p10": 11.6, "mean_luma_p90": 45.9, "below_20_median": 0.62, "p99_luma_median": 134, "log_average_median": 0.058}
 
 
-def montage(benchmark: Benchmark, path: Path, count: int = 4, width: int = 320) -> None:
+def montage(benchmark: Benchmark, path: Path, count: int = 4, width: int = 240) -> None:
     """Rows of (clean, night, light map) frames with the ground-truth box, from the test split."""
     rows = []
     for seq in benchmark.split("test")[:count]:
@@ -49,7 +49,7 @@ def montage(benchmark: Benchmark, path: Path, count: int = 4, width: int = 320) 
             tile = cv2.resize(image, (width, round(image.shape[0] * scale)), interpolation=cv2.INTER_AREA)
             x, y, w, h = seq.gt[t] * scale
             cv2.rectangle(tile, (int(x), int(y)), (int(x + w), int(y + h)), (0, 255, 0), 1)
-            cv2.putText(tile, seq.name, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1, cv2.LINE_AA)
+            cv2.putText(tile, seq.name, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.35, (255, 255, 255), 1, cv2.LINE_AA)
             tiles.append(tile)
         rows.append(np.hstack(tiles))
     path.parent.mkdir(parents=True, exist_ok=True)
