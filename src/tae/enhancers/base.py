@@ -86,6 +86,7 @@ def pad_to_multiple(x: torch.Tensor, multiple: int, mode: str = "reflect") -> to
     return F.pad(x, (0, pw, 0, ph), mode=mode)
 
 
+_WRAPPER_PREFIXES = ("module.", "enhancer.", "model.", "module.")
 _CONTAINER_KEYS = ("state_dict", "params", "model_state_dict", "model", "net", "params_ema")
 
 
@@ -114,8 +115,11 @@ def unwrap_state_dict(obj: Any, source: str | Path = "<checkpoint>") -> dict[str
     if not isinstance(obj, Mapping) or not obj or not all(isinstance(v, torch.Tensor) for v in obj.values()):
         raise CheckpointError(f"{source}: no tensor state dict found; the file holds {_describe(obj)}")
     state = dict(obj)
-    if all(k.startswith("module.") for k in state):
-        state = {k[len("module."):]: v for k, v in state.items()}
+    # DataParallel/DDP (``module.``) and training wrappers such as our Lightning ``EnhancerModule``
+    # (``enhancer.``) or other repos' ``model.`` prefix every key; strip such a common prefix.
+    for prefix in _WRAPPER_PREFIXES:
+        if all(k.startswith(prefix) for k in state):
+            state = {k[len(prefix):]: v for k, v in state.items()}
     return state
 
 

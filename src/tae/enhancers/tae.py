@@ -1,0 +1,219 @@
+"""TAE, the Target-Aware Enhancer (paper §2): the registered ``Enhancer`` ``tae``.
+
+I (RGB, [0, 1]) → features F (``tae.models.features``) → [target_aware] objectness logit Z,
+O = sigmoid(Z) → mask M = f_CNN(concat(O, F)) (or f_CNN(F) without TA) → per-channel curves:
+Gamma with gamma_c = alpha_c ** M_c, and [multi_curve] Log and Sigmoid fused with softmax weights
+from the Global Parameter Predictor. Loss: λloc·L_loc + λ1·L_exp + λ2·L_col + λ3·L_tv(M).
+
+The two switches give the paper's Table 3 rows: Baseline (both off; HighlightNet-like single
+gamma), +TA (``target_aware``), +TA+MC (both; the full TAE). ``lambda_loc`` is Table 4's sweep.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import torch
+import torch.nn.functional as F
+
+from tae.enhancers.base import Enhancer, pad_to_multiple, register
+from tae.losses.zero_reference import (
+    colour_constancy_loss,
+    exposure_loss,
+    spatial_consistency_loss,
+    total_variation_loss,
+)
+from tae.models.curves import AlphaParameter, fuse_curves, gamma_curve, gamma_exponent, log_curve, sigmoid_curve
+from tae.models.features import FeatureExtractor
+from tae.models.gpp import GlobalParameterPredictor
+from tae.models.mask import MaskCNN
+from tae.models.objectness import ObjectnessHead, box_mask, localisation_loss, soft_label, valid_boxes
+
+TV_TARGETS = ("mask", "gamma_map", "output")
+
+
+@register("tae")
+class TAE(Enhancer):
+    """Target-Aware Enhancer. ``outputs(x)`` gives every intermediate map; ``enhance`` the image."""
+
+    pad_multiple = 16
+    training_inputs = ("low", "box")
+    training_recipe = {
+        "optimizer": "adamw",
+        "lr": 1.0e-4,
+        "weight_decay": 1.0e-4,
+        "grad_clip": 0.1,
+        "batch_size": 16,
+        "epochs": 30,
+        "crop_size": 256,
+    }
+
+    def __init__(
+        self,
+        target_aware: bool = True,
+        multi_curve: bool = True,
+        enc_channels: Sequence[int] = (16, 32, 48, 64, 64),
+        decoder_channels: int = 32,
+        feat_channels: int = 16,
+        mask_hidden: int = 32,
+        alpha_range: Sequence[float] = (0.05, 0.95),
+        alpha_init: float = 0.25,
+        gamma_eps: float = 1.0e-3,
+        log_k: float = 10.0,
+        sig_k: float = 10.0,
+        sig_center: float = 0.5,
+        gpp_input: int = 64,
+        gpp_bias_init: Sequence[float] | None = None,
+        lambda_loc: float = 1.0,
+        lambda_exp: float = 1.0,
+        lambda_col: float = 0.2,
+        lambda_tv: float = 0.1,
+        lambda_spa: float = 0.0,
+        exp_patch: int = 16,
+        exp_level: float = 0.6,
+        tv_on: str = "mask",
+    ) -> None:
+        super().__init__()
+        if tv_on not in TV_TARGETS:
+            raise ValueError(f"tae: tv_on must be one of {TV_TARGETS}, got {tv_on!r}")
+        self.target_aware, self.multi_curve = bool(target_aware), bool(multi_curve)
+        self.features = FeatureExtractor(enc_channels, decoder_channels, feat_channels)
+        self.objectness = ObjectnessHead(feat_channels) if self.target_aware else None
+        self.mask = MaskCNN(feat_channels + int(self.target_aware), mask_hidden)
+        self.alpha = AlphaParameter(alpha_init, alpha_range[0], alpha_range[1])
+        self.gpp = (
+            GlobalParameterPredictor(gpp_input, bias_init=list(gpp_bias_init) if gpp_bias_init else None)
+            if self.multi_curve
+            else None
+        )
+        self.gamma_eps, self.log_k, self.sig_k, self.sig_center = gamma_eps, log_k, sig_k, sig_center
+        # without the objectness branch there is nothing for L_loc to supervise
+        self.lambda_loc = float(lambda_loc) if self.target_aware else 0.0
+        self.lambda_exp, self.lambda_col, self.lambda_tv, self.lambda_spa = lambda_exp, lambda_col, lambda_tv, lambda_spa
+        self.exp_patch, self.exp_level, self.tv_on = exp_patch, exp_level, tv_on
+        self.pad_multiple = max(self.features.stride, 1)
+
+    # ----------------------------------------------------------------------------------- model
+    def _maps(self, x: torch.Tensor) -> dict[str, torch.Tensor]:
+        features = self.features(x)
+        out: dict[str, torch.Tensor] = {}
+        if self.objectness is not None:
+            logits = self.objectness(features)
+            out["logits"], out["objectness"] = logits, torch.sigmoid(logits)
+            features = torch.cat([out["objectness"], features], dim=1)
+        mask = self.mask(features)
+        alpha = self.alpha()
+        gamma = gamma_exponent(alpha, mask)
+        c_gamma = gamma_curve(x, gamma, self.gamma_eps)
+        if self.gpp is not None:
+            weights = self.gpp(x)
+            curves = [c_gamma, log_curve(x, self.log_k), sigmoid_curve(x, self.sig_k, self.sig_center)]
+            out["enhanced"] = fuse_curves(curves, weights)
+            out["weights"] = weights
+        else:
+            out["enhanced"] = c_gamma
+        out.update(mask=mask, gamma=gamma, alpha=alpha)
+        return out
+
+    def outputs(self, x: torch.Tensor) -> dict[str, torch.Tensor]:
+        """All maps for ``x`` of any size, cropped back: ``enhanced`` (unclamped), ``mask`` M,
+        ``gamma``, ``alpha`` (3,), and with TA ``logits``/``objectness``, with MC ``weights`` (B,3,3)."""
+        h, w = x.shape[-2:]
+        out = self._maps(pad_to_multiple(x, self.pad_multiple, self.pad_mode))
+        return {k: (v[..., :h, :w] if v.ndim == 4 else v) for k, v in out.items()}
+
+    def enhance(self, x: torch.Tensor) -> torch.Tensor:
+        return self._maps(x)["enhanced"]
+
+    # -------------------------------------------------------------------------------- training
+    def no_weight_decay(self) -> set[str]:
+        """Parameter names AdamW must not decay (alpha's logit; biases and norms go by ndim)."""
+        return {"alpha.logit"}
+
+    def _losses(self, batch: dict[str, torch.Tensor], out: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        x, y = batch["low"], out["enhanced"]
+        terms = {
+            "loss_exp": exposure_loss(y, self.exp_patch, self.exp_level),
+            "loss_col": colour_constancy_loss(y),
+            "loss_tv": total_variation_loss({"mask": out["mask"], "gamma_map": out["gamma"], "output": y}[self.tv_on]),
+        }
+        total = self.lambda_exp * terms["loss_exp"] + self.lambda_col * terms["loss_col"] + self.lambda_tv * terms["loss_tv"]
+        if self.lambda_spa:
+            terms["loss_spa"] = spatial_consistency_loss(x, y)
+            total = total + self.lambda_spa * terms["loss_spa"]
+        if "logits" in out:
+            boxes = batch.get("box")
+            if boxes is None:
+                raise KeyError("tae with target_aware=true needs a 'box' batch entry (NaN rows where no box)")
+            loc = localisation_loss(out["logits"], boxes.to(x.device))
+            terms.update(loc)
+            total = total + self.lambda_loc * loc["loss_loc"]
+        terms["loss"] = total
+        return terms
+
+    def training_loss(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """``{"loss", "loss_exp", "loss_col", "loss_tv"[, "loss_loc", "loss_bce", "loss_dice", "loss_spa"]}``.
+
+        Losses use the unclamped fused output, which lies in [0, 1.0003] already.
+        """
+        return self._losses(batch, self.outputs(batch["low"]))
+
+    @torch.no_grad()
+    def validation_metrics(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """Diagnostics: mean M inside/outside the box, objectness IoU (O > 0.5 vs box) and BCE
+        against the soft label, alpha per channel, mean fusion weight per curve."""
+        out = self.outputs(batch["low"])
+        m = out["mask"].mean(dim=1, keepdim=True)
+        metrics: dict[str, torch.Tensor] = {f"alpha_{c}": a for c, a in zip("rgb", out["alpha"])}
+        if out.get("weights") is not None:
+            mean_w = out["weights"].mean(dim=(0, 1))
+            metrics.update({f"weight_{k}": w for k, w in zip(("gamma", "log", "sigmoid"), mean_w)})
+        boxes = batch.get("box")
+        if boxes is None:
+            return metrics
+        ok = valid_boxes(boxes)
+        if not bool(ok.any()):
+            return metrics
+        h, w = m.shape[-2:]
+        inside = box_mask(boxes[ok], h, w)
+        m_ok = m[ok]
+        has_in, has_out = inside.any(), (~inside).any()
+        if has_in:
+            metrics["mask_inside"] = m_ok[inside].mean()
+        if has_out:
+            metrics["mask_outside"] = m_ok[~inside].mean()
+        if has_in and has_out:
+            metrics["mask_contrast"] = metrics["mask_inside"] - metrics["mask_outside"]
+        if "logits" in out:
+            pred = out["objectness"][ok] > 0.5
+            inter = (pred & inside).flatten(1).sum(1).float()
+            union = (pred | inside).flatten(1).sum(1).float()
+            metrics["objectness_iou"] = torch.where(union > 0, inter / union.clamp(min=1), torch.ones_like(union)).mean()
+            target = soft_label(boxes[ok], h, w)
+            metrics["objectness_bce"] = F.binary_cross_entropy_with_logits(out["logits"][ok], target)
+        return metrics
+
+    def visualise(self, x: torch.Tensor) -> dict[str, torch.Tensor]:
+        """Maps in [0, 1] for image grids: ``enhanced``, ``O`` (TA only), ``M``."""
+        out = self.outputs(x)
+        maps = {"enhanced": out["enhanced"].clamp(0, 1)}
+        if "objectness" in out:
+            maps["O"] = out["objectness"]
+        maps["M"] = out["mask"]
+        return maps
+
+    def extra_repr(self) -> str:
+        return f"target_aware={self.target_aware}, multi_curve={self.multi_curve}, lambda_loc={self.lambda_loc}"
+
+
+def variant_options(variant: str) -> dict[str, Any]:
+    """The Table 3 switches for ``baseline`` | ``ta`` | ``ta_mc``."""
+    table = {
+        "baseline": {"target_aware": False, "multi_curve": False},
+        "ta": {"target_aware": True, "multi_curve": False},
+        "ta_mc": {"target_aware": True, "multi_curve": True},
+    }
+    if variant not in table:
+        raise KeyError(f"unknown TAE variant {variant!r}; known: {', '.join(table)}")
+    return dict(table[variant])

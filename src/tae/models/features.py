@@ -1,0 +1,53 @@
+"""The feature extraction network F: a light U-Net/FPN giving full-resolution features.
+
+Encoder channels (16, 32, 48, 64, 64) at strides (1, 2, 4, 8, 16); every 3x3 conv is followed by
+BatchNorm and ReLU. A top-down FPN decoder (1x1 laterals, x2 bilinear upsampling and addition,
+3x3 smoothing at strides 8, 4, 2) ends in a full-resolution 3x3 conv to ``out_channels``. The
+encoder's receptive field (~93 px) lets the objectness head see whole targets in a 256 crop,
+which a Zero-DCE-style full-resolution stack (15 px) cannot. 228,272 parameters by default.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+
+def conv_bn_relu(cin: int, cout: int, stride: int = 1) -> nn.Sequential:
+    """3x3 conv (with bias) + BatchNorm + ReLU."""
+    return nn.Sequential(nn.Conv2d(cin, cout, 3, stride, 1), nn.BatchNorm2d(cout), nn.ReLU(inplace=True))
+
+
+class FeatureExtractor(nn.Module):
+    """Image ``(B, 3, H, W)`` with H, W multiples of ``2**(len(channels)-1)`` → F ``(B, out, H, W)``."""
+
+    def __init__(
+        self, channels: Sequence[int] = (16, 32, 48, 64, 64), decoder_channels: int = 32, out_channels: int = 16
+    ) -> None:
+        super().__init__()
+        channels = list(channels)
+        self.stride = 2 ** (len(channels) - 1)
+        stages = [conv_bn_relu(3, channels[0])]
+        for cin, cout in zip(channels[:-1], channels[1:]):
+            stages.append(nn.Sequential(conv_bn_relu(cin, cout, 2), conv_bn_relu(cout, cout)))
+        self.encoder = nn.ModuleList(stages)
+        self.laterals = nn.ModuleList(nn.Conv2d(c, decoder_channels, 1) for c in channels)
+        # smoothing after each merge at strides 2 ** (n-2) ... 2; full resolution gets the output conv
+        self.smooth = nn.ModuleList(conv_bn_relu(decoder_channels, decoder_channels) for _ in channels[2:])
+        self.out = conv_bn_relu(decoder_channels, out_channels)
+        self.out_channels = out_channels
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        skips = []
+        for stage in self.encoder:
+            x = stage(x)
+            skips.append(x)
+        y = self.laterals[-1](skips[-1])
+        for level in range(len(skips) - 2, -1, -1):
+            y = F.interpolate(y, size=skips[level].shape[-2:], mode="bilinear", align_corners=False)
+            y = y + self.laterals[level](skips[level])
+            y = self.smooth[level - 1](y) if level > 0 else self.out(y)
+        return y

@@ -1,0 +1,43 @@
+"""The Global Parameter Predictor: per-channel softmax weights over the three curves."""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+N_CURVES = 3
+
+
+class GlobalParameterPredictor(nn.Module):
+    """Image ``(B, 3, H, W)`` → fusion weights ``(B, 3 channels, 3 curves)``, softmax over curves.
+
+    The input is area-pooled to ``input_size``² first, so the cost and the statistics do not
+    depend on the resolution; then three stride-2 3x3 convs with ReLU, global average pooling and
+    a linear layer to 9 logits (14,633 parameters). ``bias_init`` optionally sets the curve
+    logits' initial bias (e.g. ``[2, 0, 0]`` favours gamma); PyTorch's default init otherwise.
+    """
+
+    def __init__(self, input_size: int = 64, width: int = 32, bias_init: list[float] | None = None) -> None:
+        super().__init__()
+        self.input_size = input_size
+        self.features = nn.Sequential(
+            nn.Conv2d(3, width // 2, 3, 2, 1),
+            nn.ReLU(inplace=True),
+            nn.Conv2d(width // 2, width, 3, 2, 1),
+            nn.ReLU(inplace=True),
+            nn.Conv2d(width, width, 3, 2, 1),
+            nn.ReLU(inplace=True),
+        )
+        self.head = nn.Linear(width, 3 * N_CURVES)
+        if bias_init is not None:
+            if len(bias_init) != N_CURVES:
+                raise ValueError(f"gpp bias_init needs {N_CURVES} values (gamma, log, sigmoid), got {bias_init}")
+            with torch.no_grad():
+                self.head.bias.copy_(torch.tensor(list(bias_init) * 3, dtype=torch.float32))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        pooled = F.adaptive_avg_pool2d(x, self.input_size)
+        h = self.features(pooled).mean(dim=(2, 3))
+        logits = self.head(h).view(-1, 3, N_CURVES)
+        return torch.softmax(logits, dim=-1)

@@ -1,0 +1,84 @@
+"""Target-aware guidance: the objectness head, the Gaussian soft label and L_loc (paper §2.1).
+
+The soft label is ``exp(-((u - cx)² / (2 σx²) + (v - cy)² / (2 σy²)))`` with σx = w/2, σy = h/2,
+peak 1, evaluated at pixel centres ``u = i + 0.5`` in the box's own continuous coordinates
+(``tae.boxes``): 0.61 at the middle of a box edge, 0.37 at a corner. L_loc = BCE (mean over
+pixels, on the logits) + Dice ``1 - (2 ΣOG + 1) / (ΣO + ΣG + 1)`` per image; images without a
+valid box are masked out of both terms.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+
+class ObjectnessHead(nn.Module):
+    """Conv3x3(c→c)+ReLU → Conv1x1(c→1): the objectness logit Z; O = sigmoid(Z)."""
+
+    def __init__(self, channels: int = 16) -> None:
+        super().__init__()
+        self.layers = nn.Sequential(nn.Conv2d(channels, channels, 3, 1, 1), nn.ReLU(inplace=True), nn.Conv2d(channels, 1, 1))
+
+    def forward(self, features: torch.Tensor) -> torch.Tensor:
+        return self.layers(features)
+
+
+def valid_boxes(boxes: torch.Tensor) -> torch.Tensor:
+    """``(B,)`` bool: rows that are finite with positive width and height."""
+    return torch.isfinite(boxes).all(dim=1) & (boxes[:, 2] > 0) & (boxes[:, 3] > 0)
+
+
+def _pixel_centres(height: int, width: int, like: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    v = torch.arange(height, dtype=like.dtype, device=like.device) + 0.5
+    u = torch.arange(width, dtype=like.dtype, device=like.device) + 0.5
+    return u.view(1, 1, width), v.view(1, height, 1)
+
+
+def soft_label(boxes: torch.Tensor, height: int, width: int) -> torch.Tensor:
+    """Gaussian soft labels ``(B, 1, H, W)`` for boxes ``(B, 4)`` [x, y, w, h]; zeros for invalid rows."""
+    boxes = boxes.to(torch.float32)
+    ok = valid_boxes(boxes)
+    safe = torch.where(ok[:, None], boxes, torch.tensor([0.0, 0.0, 1.0, 1.0], device=boxes.device))
+    u, v = _pixel_centres(height, width, safe)
+    cx = (safe[:, 0] + safe[:, 2] / 2).view(-1, 1, 1)
+    cy = (safe[:, 1] + safe[:, 3] / 2).view(-1, 1, 1)
+    sx = (safe[:, 2] / 2).view(-1, 1, 1)
+    sy = (safe[:, 3] / 2).view(-1, 1, 1)
+    g = torch.exp(-0.5 * (((u - cx) / sx) ** 2 + ((v - cy) / sy) ** 2))
+    return (g * ok.view(-1, 1, 1).to(g.dtype)).unsqueeze(1)
+
+
+def box_mask(boxes: torch.Tensor, height: int, width: int) -> torch.Tensor:
+    """``(B, 1, H, W)`` bool: pixel centres inside each box (all False for invalid rows)."""
+    boxes = boxes.to(torch.float32)
+    ok = valid_boxes(boxes)
+    u, v = _pixel_centres(height, width, boxes)
+    x0, y0 = boxes[:, 0].view(-1, 1, 1), boxes[:, 1].view(-1, 1, 1)
+    x1, y1 = x0 + boxes[:, 2].view(-1, 1, 1), y0 + boxes[:, 3].view(-1, 1, 1)
+    inside = (u >= x0) & (u < x1) & (v >= y0) & (v < y1)
+    return (inside & ok.view(-1, 1, 1)).unsqueeze(1)
+
+
+def dice_loss(prob: torch.Tensor, target: torch.Tensor, smooth: float = 1.0) -> torch.Tensor:
+    """Per-image ``1 - (2 Σ p t + s) / (Σ p + Σ t + s)``, shape ``(B,)``."""
+    dims = tuple(range(1, prob.ndim))
+    inter = (prob * target).sum(dim=dims)
+    return 1.0 - (2.0 * inter + smooth) / (prob.sum(dim=dims) + target.sum(dim=dims) + smooth)
+
+
+def localisation_loss(logits: torch.Tensor, boxes: torch.Tensor) -> dict[str, torch.Tensor]:
+    """L_loc = BCE + Dice over the images with a valid box; zero (with grad) when there are none.
+
+    Returns ``{"loss_loc", "loss_bce", "loss_dice"}``.
+    """
+    ok = valid_boxes(boxes)
+    if not bool(ok.any()):
+        zero = logits.sum() * 0.0
+        return {"loss_loc": zero, "loss_bce": zero, "loss_dice": zero}
+    z = logits[ok]
+    target = soft_label(boxes[ok], logits.shape[-2], logits.shape[-1])
+    bce = F.binary_cross_entropy_with_logits(z, target)
+    dice = dice_loss(torch.sigmoid(z), target).mean()
+    return {"loss_loc": bce + dice, "loss_bce": bce, "loss_dice": dice}

@@ -1,0 +1,28 @@
+"""Training any ``Enhancer`` with Lightning: data (crops from a benchmark), module, fit.
+
+* ``EnhancerDataModule`` / ``CropDataset`` / ``CropConfig`` (``tae.training.data``): batches of
+  ``low`` (B,3,S,S), ``box`` (B,4, crop pixels, NaN rows where none) and the extra modalities the
+  enhancer's ``training_inputs`` ask for (``high``, ``low2``, ``light``), same geometry;
+* ``EnhancerModule`` / ``OptimConfig`` (``tae.training.module``): calls
+  ``enhancer.training_loss(batch)``, logs ``train/<term>``, ``val/<term>`` and the optional
+  ``validation_metrics`` hook, AdamW/Adam with no-decay groups and gradient clipping;
+* ``fit`` / ``MlflowConfig`` (``tae.training.fit``): Trainer, MLflow, ``last``/``best``
+  checkpoints at fixed paths, exact resume.
+"""
+
+from tae.training.data import CropConfig, CropDataset, EnhancerDataModule, EpochSampler
+from tae.training.fit import MlflowConfig, fit, nest
+from tae.training.module import EnhancerModule, OptimConfig, parameter_groups
+
+__all__ = [
+    "CropConfig",
+    "CropDataset",
+    "EnhancerDataModule",
+    "EnhancerModule",
+    "EpochSampler",
+    "MlflowConfig",
+    "OptimConfig",
+    "fit",
+    "nest",
+    "parameter_groups",
+]

@@ -1,0 +1,120 @@
+"""``fit``: train an enhancer with Lightning, MLflow logging, fixed-path checkpoints and resume.
+
+Outputs under ``out_dir``: ``last.ckpt`` (end of every epoch), ``best.ckpt`` (lowest monitored
+loss), ``mlflow_run_id`` (so a resumed run logs into the same MLflow run). ``resume=True``
+continues from ``last.ckpt``: the interrupted epoch is replayed from its start with the weights,
+optimiser state and data order it had (samples depend only on seed, epoch and index), so the
+result equals that of an uninterrupted run.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import lightning as L
+import torch
+from lightning.pytorch.callbacks import ModelCheckpoint
+from lightning.pytorch.loggers import MLFlowLogger
+
+from tae.training.callbacks import ImageGridLogger
+from tae.training.data import EnhancerDataModule
+from tae.training.module import EnhancerModule
+
+RUN_ID_FILE = "mlflow_run_id"
+
+
+@dataclass
+class MlflowConfig:
+    """Where and how the run is recorded (``uri`` None disables MLflow)."""
+
+    uri: str | None
+    experiment: str = "tae"
+    run_name: str | None = None
+    tags: dict[str, str] = field(default_factory=dict)
+    artifact_root: str | Path | None = None
+
+
+def nest(flat: dict[str, float]) -> dict[str, Any]:
+    """``{"val/loss": 1}`` → ``{"val": {"loss": 1}}``."""
+    out: dict[str, Any] = {}
+    for key, value in sorted(flat.items()):
+        node = out
+        *parents, leaf = key.split("/")
+        for p in parents:
+            node = node.setdefault(p, {})
+        node[leaf] = value
+    return out
+
+
+def _logger(cfg: MlflowConfig, out_dir: Path, resume: bool) -> MLFlowLogger:
+    from tae.tracking import ensure_experiment
+
+    ensure_experiment(cfg.experiment, uri=cfg.uri, root=cfg.artifact_root)
+    id_file = out_dir / RUN_ID_FILE
+    run_id = id_file.read_text().strip() if resume and id_file.is_file() else None
+    logger = MLFlowLogger(
+        experiment_name=cfg.experiment, run_name=cfg.run_name, tracking_uri=cfg.uri, tags=cfg.tags or None, run_id=run_id
+    )
+    id_file.write_text(logger.run_id)
+    return logger
+
+
+def fit(
+    module: EnhancerModule,
+    datamodule: EnhancerDataModule,
+    out_dir: str | Path,
+    *,
+    epochs: int,
+    seed: int = 0,
+    resume: bool = False,
+    trainer_options: dict[str, Any] | None = None,
+    mlflow: MlflowConfig | None = None,
+    grid_samples: int = 4,
+    callbacks: Sequence[L.Callback] = (),
+) -> dict[str, Any]:
+    """Train ``module`` on ``datamodule`` for ``epochs``; return the final metrics (nested).
+
+    ``trainer_options`` go to ``lightning.Trainer`` (accelerator, devices, strategy, precision,
+    num_nodes, limit_*_batches, log_every_n_steps, ...). ``callbacks`` are extra callbacks.
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    L.seed_everything(seed, workers=True)
+    has_val = datamodule.val_set is not None
+    monitor = "val/loss" if has_val else "train/loss"
+    checkpoint = ModelCheckpoint(
+        dirpath=out_dir, filename="best", monitor=monitor, mode="min", save_top_k=1, save_last=True,
+        enable_version_counter=False, auto_insert_metric_name=False,
+    )
+    all_callbacks: list[L.Callback] = [checkpoint, *callbacks]
+    loggers = []
+    if mlflow is not None and mlflow.uri:
+        loggers.append(_logger(mlflow, out_dir, resume))
+        grid_set = datamodule.val_set if has_val else datamodule.train_set
+        n = min(grid_samples, len(grid_set))
+        if n:
+            all_callbacks.append(ImageGridLogger(torch.stack([grid_set[i]["low"] for i in range(n)])))
+    options = {"log_every_n_steps": 1, "deterministic": True, "enable_model_summary": False, **(trainer_options or {})}
+    trainer = L.Trainer(
+        max_epochs=epochs,
+        default_root_dir=str(out_dir),
+        logger=loggers or False,
+        callbacks=all_callbacks,
+        use_distributed_sampler=False,  # EpochSampler shards by rank itself
+        num_sanity_val_steps=0,
+        **options,
+    )
+    last = out_dir / "last.ckpt"
+    ckpt_path = str(last) if resume and last.is_file() else None
+    trainer.fit(module, datamodule=datamodule, ckpt_path=ckpt_path, weights_only=True)
+    metrics = {k: float(v) for k, v in trainer.callback_metrics.items() if k.split("/")[0] in ("train", "val")}
+    result = nest(metrics)
+    result["epochs"] = trainer.current_epoch
+    result["global_step"] = trainer.global_step
+    result["params"] = module.enhancer.param_count
+    if checkpoint.best_model_score is not None:
+        result["best"] = {monitor: float(checkpoint.best_model_score)}
+    return result
