@@ -1,6 +1,11 @@
 # Root config: `tae <stage>` and `dvc exp run` compose this with the groups below.
 defaults:
   - _self_
+  - model: tae
+  - trainer: cpu
+  - train: default
+  - export: default
+  - experiment: null
 
 seed: 0
 

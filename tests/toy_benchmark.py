@@ -17,6 +17,7 @@ def build_toy_benchmark(
 
     The last frame of every sequence has no box (target absent) so that path is exercised.
     """
+    root = Path(root).resolve()
     rng = np.random.default_rng(seed)
     w, h = size
     sequences, names = {}, []

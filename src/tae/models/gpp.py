@@ -9,6 +9,23 @@ from torch import nn
 N_CURVES = 3
 
 
+def adaptive_pool_matrix(size: int, out: int, like: torch.Tensor) -> torch.Tensor:
+    """``(out, size)`` averaging matrix with PyTorch's adaptive-pooling bins [floor(i s/o), ceil((i+1) s/o))."""
+    rows = torch.zeros(out, size, dtype=like.dtype, device=like.device)
+    for i in range(out):
+        start, end = (i * size) // out, -((-(i + 1) * size) // out)
+        rows[i, start:end] = 1.0 / (end - start)
+    return rows
+
+
+def adaptive_pool_matmul(x: torch.Tensor, out: int) -> torch.Tensor:
+    """``adaptive_avg_pool2d(x, out)`` written as two matrix products (exportable to ONNX)."""
+    # int(): the bins are constants of the traced size (symbolic shape arithmetic mis-rounds them)
+    ph = adaptive_pool_matrix(int(x.shape[-2]), out, x)
+    pw = adaptive_pool_matrix(int(x.shape[-1]), out, x)
+    return ph @ x @ pw.T
+
+
 class GlobalParameterPredictor(nn.Module):
     """Image ``(B, 3, H, W)`` → fusion weights ``(B, 3 channels, 3 curves)``, softmax over curves.
 
@@ -37,7 +54,11 @@ class GlobalParameterPredictor(nn.Module):
                 self.head.bias.copy_(torch.tensor(list(bias_init) * 3, dtype=torch.float32))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        pooled = F.adaptive_avg_pool2d(x, self.input_size)
+        if torch.onnx.is_in_onnx_export():
+            # ONNX has no adaptive pooling for sizes that are not multiples of the output size
+            pooled = adaptive_pool_matmul(x, self.input_size)
+        else:
+            pooled = F.adaptive_avg_pool2d(x, self.input_size)
         h = self.features(pooled).mean(dim=(2, 3))
         logits = self.head(h).view(-1, 3, N_CURVES)
         return torch.softmax(logits, dim=-1)

@@ -1,0 +1,27 @@
+# TAE (paper §2; architecture choices in reference/tae_model.md §3). Table 3 switches:
+# Baseline = target_aware false + multi_curve false, +TA = target_aware only, +TA+MC = both (full TAE).
+_target_: tae.enhancers.load_enhancer
+name: tae
+weights: null
+target_aware: true
+multi_curve: true
+enc_channels: [16, 32, 48, 64, 64]
+decoder_channels: 32
+feat_channels: 16
+mask_hidden: 32
+alpha_range: [0.05, 0.95]
+alpha_init: 0.25
+gamma_eps: 1.0e-3
+log_k: 10.0
+sig_k: 10.0
+sig_center: 0.5
+gpp_input: 64
+gpp_bias_init: null
+lambda_loc: 1.0      # Table 4 sweeps 0, 0.5, 1.0, 1.5, 2.0
+lambda_exp: 1.0
+lambda_col: 0.2
+lambda_tv: 0.1
+lambda_spa: 0.0      # not in the paper's loss; off
+exp_patch: 16
+exp_level: 0.6
+tv_on: mask          # mask | gamma_map | output
