@@ -36,7 +36,6 @@ def _bright_centroid(img: torch.Tensor) -> np.ndarray:
 def test_crop_box_follows_the_target(toy, mode):
     bench = load_index(toy)
     ds = CropDataset(bench.split("train"), CropConfig(sample_mode=mode, crop_size=64, hflip=0.5), ("low", "box", "high"))
-    flips = 0
     for i in range(len(ds)):
         sample = ds[(0, i)]
         assert sample["low"].shape == (3, 64, 64) and sample["high"].shape == (3, 64, 64)
@@ -47,7 +46,6 @@ def test_crop_box_follows_the_target(toy, mode):
         # the bright target sits at the warped box in the low and in the paired high frame alike
         assert np.abs(_bright_centroid(sample["low"]) - centre).max() < 0.15 * box[2:].max() + 1.5
         assert np.abs(_bright_centroid(sample["high"]) - centre).max() < 0.15 * box[2:].max() + 1.5
-        flips += int(centre[0] < 32) if mode == "full_frame" else 0
     assert len(ds) == 3 * 6
 
 

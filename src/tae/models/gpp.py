@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -11,11 +12,11 @@ N_CURVES = 3
 
 def adaptive_pool_matrix(size: int, out: int, like: torch.Tensor) -> torch.Tensor:
     """``(out, size)`` averaging matrix with PyTorch's adaptive-pooling bins [floor(i s/o), ceil((i+1) s/o))."""
-    rows = torch.zeros(out, size, dtype=like.dtype, device=like.device)
+    rows = np.zeros((out, size), dtype=np.float32)  # built in numpy: one constant in a traced graph
     for i in range(out):
         start, end = (i * size) // out, -((-(i + 1) * size) // out)
         rows[i, start:end] = 1.0 / (end - start)
-    return rows
+    return torch.from_numpy(rows).to(dtype=like.dtype, device=like.device)
 
 
 def adaptive_pool_matmul(x: torch.Tensor, out: int) -> torch.Tensor:
