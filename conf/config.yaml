@@ -8,6 +8,7 @@ defaults:
   - experiment: null
 
 seed: 0
+resume: false   # `tae train resume=true`: continue from ${train.out_dir}/last.ckpt
 
 paths:
   data: data

@@ -9,7 +9,7 @@ epochs: 30
 batch_size: 16
 num_workers: 2
 seed: ${seed}
-resume: false            # true: continue from ${train.out_dir}/last.ckpt
+resume: ${resume}        # `tae train resume=true` continues from ${train.out_dir}/last.ckpt
 grid_samples: 4          # validation crops in the per-epoch MLflow image grid
 mlflow:
   enabled: true
