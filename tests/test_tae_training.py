@@ -235,3 +235,17 @@ def test_ddp_is_refused_inside_a_hydra_multirun(monkeypatch):
     with pytest.raises(SystemExit, match="ddp_spawn"):
         train._refuse_ddp_in_multirun("ddp")
     train._refuse_ddp_in_multirun("ddp_spawn")
+
+
+def test_large_downscale_warp_keeps_geometry():
+    from tae.training.data import warp_box, warp_frame
+
+    img = np.zeros((600, 800, 3), np.uint8)
+    img[200:260, 300:380] = 255  # box [300, 200, 80, 60]
+    matrix = np.array([[0.08, 0.0, 0.0], [0.0, 0.1, 0.0]])  # the full_frame map to 64x60
+    out = warp_frame(img, matrix, 64)
+    box = warp_box(np.array([300.0, 200.0, 80.0, 60.0]), matrix, False)
+    np.testing.assert_allclose(box, [24.0, 20.0, 6.4, 6.0])
+    lum = out[..., 0].astype(float)
+    ys, xs = np.nonzero(lum > 127)
+    np.testing.assert_allclose([xs.mean() + 0.5, ys.mean() + 0.5], box[:2] + box[2:] / 2, atol=0.6)
