@@ -82,6 +82,20 @@ def synthetic_benchmark(root: Path, n_seq: int = 4, frames: int = 20, size: tupl
     return Benchmark("speed", root, seqs, splits={"train": list(seqs)})
 
 
+def data_throughput(batches: int, batch: int, crop: int, workers: int) -> float:
+    """Crops/s of the data pipeline alone (decode 640x360 JPEG, crop, warp, collate)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        dm = EnhancerDataModule(synthetic_benchmark(Path(tmp)), crop={"crop_size": crop}, batch_size=batch,
+                                num_workers=workers, frame_stride=1, val_fraction=0.0,
+                                samples_per_epoch=batch * (batches + 1))
+        loader = iter(dm.train_dataloader())
+        next(loader)
+        t = time.perf_counter()
+        for _ in range(batches):
+            next(loader)
+        return batches * batch / (time.perf_counter() - t)
+
+
 def training_throughput(steps: int, batch: int, crop: int, workers: int, device: str) -> float:
     """Crops/s of data loading + forward + backward + AdamW step of the full TAE."""
     with tempfile.TemporaryDirectory() as tmp:
@@ -130,6 +144,8 @@ def main() -> None:
         frame = time_forward(model, torch.rand(1, 3, 1080, 1920, device=args.device), max(1, args.repeats // 2), args.device)
         print(f"| {variant} | {model.param_count:,} | {REFERENCE_PARAMS[variant]:,} | {macs[(256, 256)]:.2f} | "
               f"{macs[(288, 288)]:.2f} | {macs[(1080, 1920)]:.1f} | {crop * 1e3:.1f} | {1 / crop:.1f} | {frame * 1e3:.0f} |")
+    data = data_throughput(10, args.train_batch, args.train_crop, args.workers)
+    print(f"data pipeline alone ({args.workers} workers, {args.train_crop}² crops): {data:.0f} crops/s")
     rate = training_throughput(args.train_steps, args.train_batch, args.train_crop, args.workers, args.device)
     print(f"training (full TAE, batch {args.train_batch}, {args.train_crop}², data + fwd + bwd + AdamW): {rate:.1f} crops/s")
 

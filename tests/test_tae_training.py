@@ -249,3 +249,14 @@ def test_large_downscale_warp_keeps_geometry():
     lum = out[..., 0].astype(float)
     ys, xs = np.nonzero(lum > 127)
     np.testing.assert_allclose([xs.mean() + 0.5, ys.mean() + 0.5], box[:2] + box[2:] / 2, atol=0.6)
+
+
+@pytest.mark.slow
+def test_ddp_spawn_on_two_cpu_processes(tmp_path, toy):
+    from tae.stages import train
+
+    cfg = _cfg(tmp_path, toy, "train.epochs=1", "train.mlflow.enabled=false", "trainer=ddp_spawn",
+               "trainer.accelerator=cpu", "trainer.devices=2", "trainer.sync_batchnorm=false",
+               "trainer.deterministic=true")
+    result = train.run(cfg)
+    assert np.isfinite(result["train"]["loss"]) and (tmp_path / "models" / "tae" / "last.ckpt").is_file()

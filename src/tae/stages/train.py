@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from lightning.pytorch.utilities import rank_zero_only
 from omegaconf import DictConfig, OmegaConf
 
 from tae.data import load_index, write_json_atomic
@@ -82,7 +83,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         module, datamodule, tcfg.out_dir, epochs=int(tcfg.epochs), seed=int(tcfg.seed), resume=bool(tcfg.resume),
         trainer_options=trainer_options, mlflow=mlflow, grid_samples=int(tcfg.grid_samples),
     )
-    if module.trainer.is_global_zero:
+    if rank_zero_only.rank == 0:  # under ddp every rank runs this stage; under ddp_spawn only rank 0 returns
         write_json_atomic(tcfg.metrics_file, {"run": tcfg.run_name, "variant": variant_name(cfg.model), **result})
     return result
 
