@@ -260,3 +260,11 @@ def test_ddp_spawn_on_two_cpu_processes(tmp_path, toy):
                "trainer.deterministic=true")
     result = train.run(cfg)
     assert np.isfinite(result["train"]["loss"]) and (tmp_path / "models" / "tae" / "last.ckpt").is_file()
+
+
+@pytest.mark.parametrize("name", sorted(p.stem for p in (REPO / "conf" / "experiment").glob("*.yaml")))
+def test_every_experiment_config_composes(tmp_path, toy, name):
+    from tae.stages.train import build_enhancer
+
+    cfg = _cfg(tmp_path, toy, f"experiment={name}")
+    assert build_enhancer(cfg.model).name == "tae" and cfg.train.out_dir.startswith(f"{tmp_path}/models/")
