@@ -162,6 +162,12 @@ def test_train_stage_logs_params_metrics_and_image_grids(tmp_path, toy, monkeypa
     # the zoo loads the Lightning checkpoint directly
     enhancer = load_enhancer("tae", weights=out / "best.ckpt")
     assert enhancer(torch.rand(1, 3, 40, 30)).shape == (1, 3, 40, 30)
+    # resuming with more epochs continues the same MLflow run (params are immutable there)
+    train.run(_cfg(tmp_path, toy, "resume=true", "train.epochs=3"))
+    assert (out / "mlflow_run_id").read_text() == run.info.run_id
+    # (Lightning re-runs the validation of the checkpointed epoch on restart: same step, same value)
+    assert sorted({m.step for m in client.get_metric_history(run.info.run_id, "val/loss")}) == [0, 1, 2]
+    assert client.get_run(run.info.run_id).data.tags["resumed/train/epochs"] == "3"
 
 
 class _Crash(L.Callback):
@@ -268,3 +274,13 @@ def test_every_experiment_config_composes(tmp_path, toy, name):
 
     cfg = _cfg(tmp_path, toy, f"experiment={name}")
     assert build_enhancer(cfg.model).name == "tae" and cfg.train.out_dir.startswith(f"{tmp_path}/models/")
+
+
+def test_train_stage_is_deterministic_for_a_seed(tmp_path, toy):
+    from tae.stages import train
+
+    runs = [train.run(_cfg(tmp_path / str(i), toy, "train.epochs=1", "train.mlflow.enabled=false")) for i in range(2)]
+    assert runs[0]["val"] == runs[1]["val"] and runs[0]["train"] == runs[1]["train"]
+    a = torch.load(tmp_path / "0" / "models" / "tae" / "last.ckpt", weights_only=True)["state_dict"]
+    b = torch.load(tmp_path / "1" / "models" / "tae" / "last.ckpt", weights_only=True)["state_dict"]
+    assert all(torch.equal(a[k], b[k]) for k in a)

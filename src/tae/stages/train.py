@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+import lightning as L
 from lightning.pytorch.utilities import rank_zero_only
 from omegaconf import DictConfig, OmegaConf
 
@@ -53,6 +54,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     trainer_options: dict[str, Any] = OmegaConf.to_container(cfg.trainer, resolve=True)  # type: ignore[assignment]
     _refuse_ddp_in_multirun(str(trainer_options.get("strategy", "auto")))
     benchmark = load_index(benchmark_index(cfg))
+    L.seed_everything(int(tcfg.seed), workers=True)  # the initial weights come from the seed too
     enhancer = build_enhancer(cfg.model)
     data = OmegaConf.to_container(tcfg.data, resolve=True)
     crop_keys = ("sample_mode", "crop_size", "context", "scale_jitter", "shift_jitter", "hflip")

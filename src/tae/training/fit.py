@@ -17,7 +17,9 @@ from typing import Any
 import lightning as L
 import torch
 from lightning.pytorch.callbacks import ModelCheckpoint
+from lightning.fabric.utilities.logger import _convert_params, _flatten_dict
 from lightning.pytorch.loggers import MLFlowLogger
+from lightning.pytorch.utilities import rank_zero_only
 
 from tae.training.callbacks import ImageGridLogger
 from tae.training.data import EnhancerDataModule
@@ -49,13 +51,33 @@ def nest(flat: dict[str, float]) -> dict[str, Any]:
     return out
 
 
+class ResumableMLFlowLogger(MLFlowLogger):
+    """``MLFlowLogger`` that can log into a resumed run, whose params MLflow forbids changing:
+    new params are logged, changed ones (e.g. a longer ``train/epochs``) become tags
+    ``resumed/<param>`` with the new value."""
+
+    @rank_zero_only
+    def log_hyperparams(self, params: dict[str, Any] | Any) -> None:
+        existing = self.experiment.get_run(self.run_id).data.params
+        if not existing:
+            super().log_hyperparams(params)
+            return
+        flat = {k: str(v)[:250] for k, v in _flatten_dict(_convert_params(params)).items()}
+        new = {k: v for k, v in flat.items() if k not in existing}
+        if new:
+            super().log_hyperparams(new)
+        for key, value in flat.items():
+            if key in existing and existing[key] != value:
+                self.experiment.set_tag(self.run_id, f"resumed/{key}", value)
+
+
 def _logger(cfg: MlflowConfig, out_dir: Path, resume: bool) -> MLFlowLogger:
     from tae.tracking import ensure_experiment
 
     ensure_experiment(cfg.experiment, uri=cfg.uri, root=cfg.artifact_root)
     id_file = out_dir / RUN_ID_FILE
     run_id = id_file.read_text().strip() if resume and id_file.is_file() else None
-    logger = MLFlowLogger(
+    logger = ResumableMLFlowLogger(
         experiment_name=cfg.experiment, run_name=cfg.run_name, tracking_uri=cfg.uri, tags=cfg.tags or None, run_id=run_id
     )
     id_file.write_text(logger.run_id)
