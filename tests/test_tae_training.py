@@ -284,3 +284,11 @@ def test_train_stage_is_deterministic_for_a_seed(tmp_path, toy):
     a = torch.load(tmp_path / "0" / "models" / "tae" / "last.ckpt", weights_only=True)["state_dict"]
     b = torch.load(tmp_path / "1" / "models" / "tae" / "last.ckpt", weights_only=True)["state_dict"]
     assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_training_without_validation_sequences_checkpoints_on_train_loss(tmp_path, toy):
+    from tae.stages import train
+
+    result = train.run(_cfg(tmp_path, toy, "train.epochs=1", "train.mlflow.enabled=false", "train.data.val_fraction=0"))
+    assert "val" not in result and "train/loss" in result["best"]
+    assert (tmp_path / "models" / "tae" / "best.ckpt").is_file()
