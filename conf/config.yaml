@@ -5,7 +5,9 @@ defaults:
   - trainer: cpu
   - train: default
   - export: default
+  - launcher: basic
   - experiment: null
+  - optional local: default
 
 seed: 0
 resume: false   # `tae train resume=true`: continue from ${train.out_dir}/last.ckpt

@@ -37,13 +37,17 @@ class Enhancer(nn.Module):
     pad_multiple: ClassVar[int] = 1
     pad_mode: ClassVar[str] = "reflect"
     trainable: ClassVar[bool] = True
+    max_pixels: ClassVar[int | None] = None
+    """Largest H*W the method is meant to run on in one piece (e.g. global attention whose memory
+    grows with the square of the pixel count); ``None`` = no limit. Benchmarks skip larger sizes."""
     training_inputs: ClassVar[tuple[str, ...]] = ("low",)
     """Batch keys the training loss needs: ``low`` (B,3,H,W night input in [0,1]), ``box`` (B,4
     target box in crop pixels, NaN rows where none), ``high`` (paired normal-light image), ``low2``
     (a second independent low-light shot of the same scene), ``light`` (light-distribution map)."""
     training_recipe: ClassVar[dict[str, Any]] = {}
-    """The published optimiser settings: ``optimizer`` (adam | adamw), ``lr``, ``weight_decay``,
-    ``grad_clip``, ``batch_size``, ``epochs``, ``crop_size`` (and any method-specific keys)."""
+    """The published optimiser settings: ``optimizer`` (adam | adamw | sgd), ``lr``, ``weight_decay``,
+    ``grad_clip``, ``batch_size``, ``epochs`` (or ``steps``), ``crop_size`` (and optimiser or
+    method-specific keys such as ``betas``, ``eps``, ``momentum``, ``lr_decay``, ``loss_weights``)."""
 
     def enhance(self, x: torch.Tensor) -> torch.Tensor:
         """The method itself on a padded batch; returns the enhanced image (unclamped is fine)."""
@@ -151,7 +155,8 @@ def load_state_strict(module: nn.Module, state: Mapping[str, torch.Tensor], sour
             if keys:
                 parts.append(f"{label} keys ({len(keys)}): " + ", ".join(keys[:10]) + (" ..." if len(keys) > 10 else ""))
         name = getattr(module, "name", type(module).__name__)
-        raise CheckpointError(f"{source}: does not fit enhancer {name!r}: " + "; ".join(parts))
+        described = f"; the file holds {_describe(state)}"
+        raise CheckpointError(f"{source}: does not fit enhancer {name!r}: " + "; ".join(parts) + described)
     module.load_state_dict(dict(state), strict=True)
 
 
