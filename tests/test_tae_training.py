@@ -150,6 +150,8 @@ def test_train_stage_logs_params_metrics_and_image_grids(tmp_path, toy, monkeypa
     run = client.get_run((out / "mlflow_run_id").read_text())
     assert run.data.params["optim/optimizer"] == "adamw" and run.data.params["model/target_aware"] == "True"
     assert run.data.tags["variant"] == "ta_mc" and run.data.tags["enhancer"] == "tae"
+    parent = client.get_run(run.data.tags["mlflow.parentRunId"])  # nested under the pipeline's run
+    assert parent.data.tags["tae.kind"] == "pipeline" and run.data.tags["dvc_stage"] == "train"
     assert {"train/loss_exp", "val/loss_loc", "val/mask_inside", "train_step/loss"} <= set(run.data.metrics)
     assert len(client.get_metric_history(run.info.run_id, "val/loss")) == 2
     grids = [a.path for a in client.list_artifacts(run.info.run_id, "grids")]
