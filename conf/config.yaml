@@ -1,6 +1,10 @@
 # Root config: `tae <stage>` and `dvc exp run` compose this with the groups below.
 defaults:
   - _self_
+  - enhancer: none
+  - tracker: csrt
+  - track: default
+  - enhance: default
 
 seed: 0
 

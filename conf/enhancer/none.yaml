@@ -1,0 +1,3 @@
+_target_: tae.enhancers.load_enhancer
+name: none
+weights: null

@@ -1,0 +1,11 @@
+# `tae track`: OPE runs of ${tracker} with ${enhancer} on ${dataset}.
+mode: offline          # offline: read `tae enhance` frames | online: enhance live (ignored for enhancer=none)
+enhance_at: auto       # online hook: frame | crops | auto (crops where the tracker has the hook)
+split: test            # split of the prepared benchmark (all = every sequence)
+sequences: null        # optional list of sequence names to restrict the run
+n_jobs: 1              # worker processes (one sequence each at a time)
+torch_threads: null    # threads per worker; null = cpu_count // n_jobs
+device: cpu            # where an online enhancer runs (cpu, cuda, cuda:1)
+channel_order: rgb     # what the enhancer sees: rgb | bgr (reproduces harnesses that fed BGR)
+force: false           # redo finished sequences
+label: null            # enhancer folder name (default: enhancer.name)

@@ -1,0 +1,5 @@
+# OpenCV boosting (contrib build, legacy API: float boxes in and out; see tae.trackers.opencv).
+_target_: tae.trackers.make_tracker
+name: boosting
+api: legacy
+seed: ${seed}

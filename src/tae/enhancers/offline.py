@@ -1,0 +1,98 @@
+"""Offline enhancement: every frame of a sequence enhanced once and written as lossless PNG.
+
+Layout under ``<enhanced root>`` (``${paths.data}/enhanced/<benchmark>/<enhancer>``)::
+
+    <seq>/<frame stem>.png     enhanced frame (RGB uint8, PNG: lossless, so reading it back
+                               gives exactly what the online mode feeds the tracker)
+    <seq>_time.txt             per-frame seconds of the enhancer (forward pass and the uint8
+                               conversion; no decoding or PNG writing); written last, so its
+                               presence marks a finished sequence (resume skips it)
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from tae.data import Sequence, write_frame
+from tae.enhancers.base import Enhancer
+from tae.enhancers.online import ChannelOrder, OnlineEnhancer
+from tae.errors import DataFormatError
+
+
+def enhanced_frame_paths(root: Path, seq: Sequence) -> list[Path]:
+    """Where the enhanced frames of ``seq`` live under ``root`` (one PNG per frame, same stems)."""
+    return [root / seq.name / f"{Path(f).stem}.png" for f in seq.frames]
+
+
+def time_file(root: Path, name: str) -> Path:
+    """The per-frame timing file of a sequence (its presence marks the sequence finished)."""
+    return root / f"{name}_time.txt"
+
+
+def write_lines_atomic(path: Path, lines: list[str]) -> None:
+    """Write text lines via a temp file and rename (never a partial file)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text("".join(f"{line}\n" for line in lines), encoding="utf-8")
+    tmp.replace(path)
+
+
+def read_seconds(path: Path, n_frames: int) -> np.ndarray:
+    """A per-frame seconds file; a clear error when it is missing or has the wrong length."""
+    if not path.is_file():
+        raise DataFormatError(path, "timing file missing (the sequence was not finished)")
+    values = np.array([float(v) for v in path.read_text(encoding="utf-8").split()], dtype=np.float64)
+    if len(values) != n_frames:
+        raise DataFormatError(path, f"{len(values)} times but the sequence has {n_frames} frames")
+    return values
+
+
+def is_enhanced(root: Path, seq: Sequence) -> bool:
+    """True when ``seq`` was fully enhanced under ``root``."""
+    return time_file(root, seq.name).is_file() and all(p.is_file() for p in enhanced_frame_paths(root, seq))
+
+
+@dataclass(frozen=True)
+class EnhanceJob:
+    """One sequence to enhance (picklable for worker processes)."""
+
+    sequence: Sequence
+    root: Path
+    make_enhancer: Callable[[], Enhancer]
+    device: str = "cpu"
+    channel_order: ChannelOrder = "rgb"
+    batch_size: int = 1
+
+
+def enhance_sequence(job: EnhanceJob) -> int:
+    """Enhance and write every frame of ``job.sequence``; returns the frame count."""
+    seq = job.sequence
+    online = OnlineEnhancer(job.make_enhancer(), job.device, job.channel_order, job.batch_size)
+    paths = enhanced_frame_paths(job.root, seq)
+    paths[0].parent.mkdir(parents=True, exist_ok=True)
+    seconds: list[float] = []
+    for start in range(0, len(seq), job.batch_size):
+        batch = [seq.frame(i) for i in range(start, min(start + job.batch_size, len(seq)))]
+        tic = time.perf_counter()
+        enhanced = online.enhance_images(batch)
+        per_frame = (time.perf_counter() - tic) / len(batch)
+        for offset, image in enumerate(enhanced):
+            write_frame(paths[start + offset], image)
+            seconds.append(per_frame)
+    write_lines_atomic(time_file(job.root, seq.name), [f"{s:.9f}" for s in seconds])
+    return len(seq)
+
+
+def enhanced_sequence(root: Path, seq: Sequence) -> Sequence:
+    """``seq`` with its frames replaced by the enhanced PNGs (errors if not enhanced yet)."""
+    if not is_enhanced(root, seq):
+        raise DataFormatError(root / seq.name, "enhanced frames missing or unfinished; run `tae enhance` first")
+    return Sequence(seq.name, tuple(enhanced_frame_paths(root, seq)), seq.gt, seq.attributes, seq.category,
+                    seq.frame_size, seq.fps)
+

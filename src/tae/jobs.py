@@ -1,0 +1,101 @@
+"""Run one function over many independent items (sequences) in processes, isolating failures.
+
+Used by the ``enhance`` and ``track`` stages. ``n_jobs=1`` runs in this process; ``n_jobs>1``
+uses a ``spawn`` process pool (no fork: torch and OpenMP thread pools do not survive a fork
+safely). Each worker limits torch and OpenCV to ``threads`` threads so ``n_jobs × threads``
+does not oversubscribe the machine. An exception in one item is captured with its traceback
+and the others go on; a worker that dies (killed, segfault) fails the items it left unfinished.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+import traceback
+from collections.abc import Callable, Mapping
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field
+from multiprocessing import get_context
+from typing import Any
+
+from tqdm import tqdm
+
+
+def default_threads(n_jobs: int) -> int:
+    """Threads per worker so that ``n_jobs`` workers fill, not exceed, the CPU count."""
+    return max(1, (os.cpu_count() or 1) // max(1, n_jobs))
+
+
+def limit_threads(threads: int) -> None:
+    """Limit torch's and OpenCV's thread pools in this process."""
+    import cv2
+    import torch
+
+    torch.set_num_threads(threads)
+    cv2.setNumThreads(threads)
+
+
+@dataclass
+class JobOutcome:
+    """Results by item key, and the tracebacks of the items that failed."""
+
+    results: dict[str, Any] = field(default_factory=dict)
+    failures: dict[str, str] = field(default_factory=dict)
+
+
+def _call(fn: Callable[[Any], Any], arg: Any) -> tuple[Any, str | None]:
+    try:
+        return fn(arg), None
+    except Exception:  # one item's crash must not stop the others; the traceback is kept
+        return None, traceback.format_exc()
+
+
+def run_jobs(
+    fn: Callable[[Any], Any],
+    items: Mapping[str, Any],
+    n_jobs: int = 1,
+    threads: int | None = None,
+    desc: str = "jobs",
+    frames_of: Callable[[Any], int] = lambda result: 0,
+) -> JobOutcome:
+    """``fn(item)`` for every item (``fn`` and items must pickle when ``n_jobs > 1``).
+
+    The progress bar counts items and shows frames/s from ``frames_of(result)``.
+    """
+    outcome = JobOutcome()
+    if not items:
+        return outcome
+    threads = threads or default_threads(n_jobs)
+    bar = tqdm(total=len(items), desc=desc, unit="seq", dynamic_ncols=True)
+    start, frames = time.perf_counter(), 0
+
+    def record(key: str, result: Any, error: str | None) -> None:
+        nonlocal frames
+        if error is None:
+            outcome.results[key] = result
+            frames += frames_of(result)
+        else:
+            outcome.failures[key] = error
+        bar.update(1)
+        bar.set_postfix(frames_per_s=f"{frames / max(time.perf_counter() - start, 1e-9):.1f}", failed=len(outcome.failures))
+
+    try:
+        if n_jobs <= 1:
+            limit_threads(threads)
+            for key, arg in items.items():
+                record(key, *_call(fn, arg))
+            return outcome
+        with ProcessPoolExecutor(
+            max_workers=min(n_jobs, len(items)), mp_context=get_context("spawn"),
+            initializer=limit_threads, initargs=(threads,),
+        ) as pool:
+            futures = {pool.submit(_call, fn, arg): key for key, arg in items.items()}
+            for future in as_completed(futures):
+                try:
+                    record(futures[future], *future.result())
+                except BrokenProcessPool as err:
+                    record(futures[future], None, f"worker process died: {err!r}\n")
+        return outcome
+    finally:
+        bar.close()

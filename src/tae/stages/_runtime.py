@@ -1,0 +1,55 @@
+"""Shared pieces of the ``enhance`` and ``track`` stages: benchmark, factories, labels, failures."""
+
+from __future__ import annotations
+
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig, OmegaConf
+
+from tae.data import Benchmark, Sequence, load_index
+
+
+class SequencesFailed(RuntimeError):
+    """Some sequences failed (the others finished); the stage exits non-zero naming them."""
+
+
+def load_benchmark(cfg: DictConfig) -> Benchmark:
+    """The prepared benchmark ``${paths.prepared}/${dataset.name}/index.json``."""
+    return load_index(Path(cfg.paths.prepared) / str(cfg.dataset.name) / "index.json")
+
+
+def split_sequences(benchmark: Benchmark, split: str | None, only: list[str] | None) -> list[Sequence]:
+    """The sequences of ``split``, optionally restricted to the names in ``only``."""
+    sequences = benchmark.split(split)
+    if only:
+        unknown = sorted(set(only) - {s.name for s in sequences})
+        if unknown:
+            raise KeyError(f"sequences not in split {split!r} of {benchmark.name}: {', '.join(unknown)}")
+        sequences = [s for s in sequences if s.name in set(only)]
+    return sequences
+
+
+def factory(node: DictConfig) -> partial:
+    """A picklable zero-argument builder for a ``_target_`` config node (runs in each worker)."""
+    from hydra.utils import instantiate
+
+    return partial(instantiate, OmegaConf.to_container(node, resolve=True))
+
+
+def enhancer_label(cfg: DictConfig, stage: DictConfig) -> str:
+    """The enhancer's folder name: the stage's ``label`` if set, else ``enhancer.name``."""
+    return str(stage.get("label") or cfg.enhancer.name)
+
+
+def enhanced_root(cfg: DictConfig, benchmark: Benchmark, label: str) -> Path:
+    """``${paths.data}/enhanced/<benchmark>/<enhancer>``."""
+    return Path(cfg.paths.data) / "enhanced" / benchmark.name / label
+
+
+def raise_failures(failures: dict[str, Any], log: Path) -> None:
+    """Raise ``SequencesFailed`` naming the failed sequences and the log with their tracebacks."""
+    if failures:
+        names = ", ".join(sorted(failures))
+        raise SequencesFailed(f"{len(failures)} sequence(s) failed: {names} (tracebacks in {log})")

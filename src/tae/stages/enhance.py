@@ -1,0 +1,48 @@
+"""Enhance every frame of a split once with one enhancer (lossless PNG, resumable, parallel)."""
+
+from __future__ import annotations
+
+import sys
+
+from omegaconf import DictConfig
+
+from tae.enhancers.offline import EnhanceJob, enhance_sequence, is_enhanced
+from tae.jobs import run_jobs
+from tae.stages._runtime import (
+    SequencesFailed,
+    enhanced_root,
+    enhancer_label,
+    factory,
+    load_benchmark,
+    raise_failures,
+    split_sequences,
+)
+from tae.stages.config import stage_main
+from tae.trackers.runner import write_failure_log
+
+
+def run(cfg: DictConfig) -> dict[str, int]:
+    """Write ``${paths.data}/enhanced/<benchmark>/<enhancer>/<seq>/*.png`` + ``<seq>_time.txt``."""
+    stage = cfg.enhance
+    benchmark = load_benchmark(cfg)
+    root = enhanced_root(cfg, benchmark, enhancer_label(cfg, stage))
+    make_enhancer = factory(cfg.enhancer)
+    jobs = {
+        seq.name: EnhanceJob(seq, root, make_enhancer, str(stage.device), stage.channel_order, int(stage.batch_size))
+        for seq in split_sequences(benchmark, stage.split, stage.get("sequences"))
+        if stage.force or not is_enhanced(root, seq)
+    }
+    root.mkdir(parents=True, exist_ok=True)
+    outcome = run_jobs(enhance_sequence, jobs, int(stage.n_jobs), stage.get("torch_threads"),
+                       desc=f"enhance {root.name}", frames_of=lambda frames: frames)
+    write_failure_log(root / "failures.log", outcome)
+    raise_failures(outcome.failures, root / "failures.log")
+    return outcome.results
+
+
+def main(argv: list[str]) -> int:
+    try:
+        return stage_main(run, argv, "enhance")
+    except SequencesFailed as err:
+        print(f"tae enhance: {err}", file=sys.stderr)
+        return 1

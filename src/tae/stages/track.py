@@ -1,0 +1,78 @@
+"""Run a tracker under OPE on every sequence of a split, with or without an enhancer."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from omegaconf import DictConfig
+
+from tae.enhancers.offline import enhanced_sequence, read_seconds, time_file
+from tae.enhancers.online import is_identity
+from tae.stages._runtime import (
+    SequencesFailed,
+    enhanced_root,
+    enhancer_label,
+    factory,
+    load_benchmark,
+    raise_failures,
+    split_sequences,
+)
+from tae.stages.config import stage_main
+from tae.trackers.runner import TrackJob, TrackOutcome, run_tracking
+
+MODES = ("offline", "online")
+
+
+def run(cfg: DictConfig) -> TrackOutcome:
+    """Write ``${paths.results}/<benchmark>/<tracker>/<enhancer>/`` (see ``tae.trackers.runner``)."""
+    stage = cfg.track
+    if stage.mode not in MODES:
+        raise ValueError(f"track.mode must be one of {', '.join(MODES)}, got {stage.mode!r}")
+    benchmark = load_benchmark(cfg)
+    sequences = split_sequences(benchmark, stage.split, stage.get("sequences"))
+    make_tracker = factory(cfg.tracker)
+    probe = make_tracker()  # fails fast on bad options; gives the label and hooks
+    make_enhancer = factory(cfg.enhancer)
+    enhancer = make_enhancer()
+    label = enhancer_label(cfg, stage)
+    if not probe.reads_frames:
+        if not is_identity(enhancer):
+            raise ValueError(f"tracker {probe.name!r} replays stored results: set enhancer=none and name the "
+                             "enhancer they were made with in tracker.enhancer_label")
+        label = str(getattr(probe, "enhancer_label", label))
+    mode = "none" if is_identity(enhancer) else str(stage.mode)
+    enhance_at = str(stage.enhance_at)
+    if enhance_at == "auto":
+        enhance_at = "crops" if "crops" in probe.enhancer_hooks else "frame"
+    if mode == "online" and enhance_at not in probe.enhancer_hooks:
+        raise ValueError(f"tracker {probe.name!r} has no {enhance_at!r} hook (offers: {', '.join(probe.enhancer_hooks)})")
+    out_dir = Path(cfg.paths.results) / benchmark.name / probe.label / label
+    root = enhanced_root(cfg, benchmark, label)
+    jobs = []
+    for seq in sequences:
+        offline_s = None
+        if mode == "offline":
+            offline_s = tuple(read_seconds(time_file(root, seq.name), len(seq)))
+            seq = enhanced_sequence(root, seq)
+        jobs.append(TrackJob(
+            seq, out_dir, make_tracker, make_enhancer if mode == "online" else None, enhance_at,
+            str(stage.device), stage.channel_order, offline_s, mode,
+        ))
+    meta = {"benchmark": benchmark.name, "tracker": probe.label, "enhancer": label, "mode": mode,
+            "enhance_at": enhance_at if mode == "online" else None, "channel_order": stage.channel_order,
+            "device": str(stage.device), "n_jobs": int(stage.n_jobs), "split": stage.split}
+    outcome = run_tracking(jobs, out_dir, meta, int(stage.n_jobs), stage.get("torch_threads"), bool(stage.force))
+    print(f"tae track: {len(outcome.ran)} run, {len(outcome.skipped)} already finished, "
+          f"{len(outcome.failures)} failed -> {out_dir}; fps tracker {outcome.summary['fps_tracker']}, "
+          f"with enhancer {outcome.summary['fps_total']}")
+    raise_failures(outcome.failures, out_dir / "failures.log")
+    return outcome
+
+
+def main(argv: list[str]) -> int:
+    try:
+        return stage_main(run, argv, "track")
+    except SequencesFailed as err:
+        print(f"tae track: {err}", file=sys.stderr)
+        return 1

@@ -1,0 +1,145 @@
+"""The ``Tracker`` interface, its enhancer hooks, and the registry.
+
+A tracker is initialised once with the first-frame box and then updated on every frame (OPE:
+never re-initialised). Frames are RGB ``uint8 (H, W, 3)``; boxes are ``tae.boxes`` float
+``[x, y, w, h]``. Conversion to whatever the wrapped code eats (BGR for OpenCV and pysot forks)
+happens inside the subclass, at its edge.
+
+Enhancer hooks (``set_enhancer(online_enhancer, where=...)``):
+
+* ``"frame"``: every frame is enhanced before the tracker sees it (any tracker);
+* ``"crops"``: for crop-based trackers, the template crop at ``init`` and the search crop at
+  every ``update`` are enhanced instead (the vision4robotics / SCT integration point). A
+  pysot-style subclass calls ``self.enhance_crop(crop)`` inside its ``get_subwindow`` right
+  after cropping and resizing, on the float ``(1, 3, H, W)`` BGR 0–255 tensor it feeds the
+  network; ``OnlineEnhancer.enhance_crops`` does BGR→RGB, /255, enhance, ×255, RGB→BGR in one
+  place (``channel_order="bgr"`` reproduces the harnesses that skipped the reordering).
+
+Time spent inside the hooks during the last ``init``/``update`` is in ``enhance_seconds`` so a
+runner can report tracker-alone and tracker + enhancer speed from one run.
+"""
+
+from __future__ import annotations
+
+import time
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+from typing import Any, ClassVar, Literal
+
+import numpy as np
+
+from tae.enhancers.online import OnlineEnhancer
+
+Hook = Literal["frame", "crops"]
+
+TRACKERS: dict[str, type[Tracker]] = {}
+
+
+def register(name: str) -> Callable[[type[Tracker]], type[Tracker]]:
+    """Class decorator registering a tracker under ``name`` for ``make_tracker``."""
+
+    def wrap(cls: type[Tracker]) -> type[Tracker]:
+        if name in TRACKERS and TRACKERS[name] is not cls:
+            raise ValueError(f"tracker name {name!r} registered twice ({TRACKERS[name].__name__}, {cls.__name__})")
+        cls.name = name
+        TRACKERS[name] = cls
+        return cls
+
+    return wrap
+
+
+class Tracker(ABC):
+    """A single-object tracker under OPE; subclasses implement ``_init`` and ``_update``."""
+
+    name: ClassVar[str] = "tracker"
+    enhancer_hooks: ClassVar[tuple[Hook, ...]] = ("frame",)
+    """Where an online enhancer can act on this tracker (``"crops"`` only for crop-based ones)."""
+    reads_frames: ClassVar[bool] = True
+    """False for trackers that replay stored boxes: the runner then skips decoding frames."""
+
+    def __init__(self) -> None:
+        self.frame_enhancer: OnlineEnhancer | None = None
+        self.crop_enhancer: OnlineEnhancer | None = None
+        self.enhance_seconds = 0.0
+        self.last_ok = True
+        self.report: dict[str, Any] = {}
+        """Per-sequence facts worth recording (conventions detected, ...); reset by ``begin_sequence``."""
+
+    @property
+    def label(self) -> str:
+        """The tracker's folder name in ``results/<benchmark>/<tracker>/<enhancer>/``."""
+        return self.name
+
+    def set_enhancer(self, enhancer: OnlineEnhancer | None, where: Hook = "frame") -> None:
+        """Attach ``enhancer`` at the ``"frame"`` or ``"crops"`` hook (``None`` detaches both)."""
+        if enhancer is None:
+            self.frame_enhancer = self.crop_enhancer = None
+            return
+        if where not in self.enhancer_hooks:
+            raise ValueError(
+                f"tracker {self.name!r} has no {where!r} enhancer hook (it offers: {', '.join(self.enhancer_hooks)})"
+            )
+        self.frame_enhancer = enhancer if where == "frame" else None
+        self.crop_enhancer = enhancer if where == "crops" else None
+
+    def begin_sequence(self, name: str, n_frames: int) -> None:
+        """Called by the runner before ``init`` on each sequence (name and length)."""
+        self.report = {}
+
+    def init(self, frame_rgb: np.ndarray, box: np.ndarray) -> np.ndarray:
+        """Initialise on frame 1 with the ground-truth ``box``; returns the box recorded for frame 1."""
+        self.enhance_seconds = 0.0
+        self.last_ok = True
+        box = np.asarray(box, dtype=np.float64).reshape(4)
+        self._init(self._enhanced_frame(frame_rgb), box)
+        return self.first_box(box)
+
+    def recorded_times(self) -> np.ndarray | None:
+        """Per-frame seconds measured elsewhere (trackers replaying files); ``None``: time it here."""
+        return None
+
+    def first_box(self, init_box: np.ndarray) -> np.ndarray:
+        """The frame-1 result line: the init box (trackers replaying files override this)."""
+        return init_box.copy()
+
+    def update(self, frame_rgb: np.ndarray) -> np.ndarray:
+        """Track into the next frame; returns the float64 ``(4,)`` box (never missing)."""
+        self.enhance_seconds = 0.0
+        box, ok = self._update(self._enhanced_frame(frame_rgb))
+        self.last_ok = bool(ok)
+        return np.asarray(box, dtype=np.float64).reshape(4)
+
+    def enhance_crop(self, crop: Any) -> Any:
+        """The crop hook: a crop-based subclass passes each float BGR 0–255 crop tensor here."""
+        if self.crop_enhancer is None:
+            return crop
+        start = time.perf_counter()
+        out = self.crop_enhancer.enhance_crops(crop, input_order="bgr")
+        self.enhance_seconds += time.perf_counter() - start
+        return out
+
+    def _enhanced_frame(self, frame_rgb: np.ndarray) -> np.ndarray:
+        if self.frame_enhancer is None or not self.reads_frames:
+            return frame_rgb
+        start = time.perf_counter()
+        out = self.frame_enhancer(frame_rgb, input_order="rgb")
+        self.enhance_seconds += time.perf_counter() - start
+        return out
+
+    @abstractmethod
+    def _init(self, frame_rgb: np.ndarray, box: np.ndarray) -> None:
+        """Initialise on the (possibly enhanced) RGB frame."""
+
+    @abstractmethod
+    def _update(self, frame_rgb: np.ndarray) -> tuple[np.ndarray, bool]:
+        """``(box, ok)`` on the (possibly enhanced) RGB frame; ``ok`` is recorded, not trusted."""
+
+
+def make_tracker(name: str, **options: Any) -> Tracker:
+    """Build the registered tracker ``name`` with ``options`` (the target of ``conf/tracker/*``)."""
+    from tae.trackers import discover
+
+    discover()
+    if name not in TRACKERS:
+        raise KeyError(f"unknown tracker {name!r}; registered: {', '.join(sorted(TRACKERS))}")
+    return TRACKERS[name](**options)

@@ -1,0 +1,214 @@
+"""The OPE runner: one tracker over many sequences, resume-safe, parallel, failures isolated.
+
+Per sequence, in ``out_dir`` (``results/<benchmark>/<tracker>/<enhancer>/``)::
+
+    <seq>.txt            one ``x,y,w,h`` line per frame (frame 1 = the init box), full float
+                         repr; written last and atomically: its presence with the right line
+                         count marks the sequence finished (a rerun skips it unless ``force``)
+    <seq>_time.txt       per-frame seconds, tracker + enhancement (what FPS with the enhancer
+                         is computed from); absent for replayed results without times
+    timing/<seq>.json    per-frame ``tracker_s``, ``enhance_s`` and the tracker's ``ok`` flags,
+                         plus the tracker's per-sequence report (conventions detected, ...)
+    summary.json         FPS of the tracker alone and of tracker + enhancer, per sequence and
+                         overall (frames / summed seconds, frame 1 included), for every
+                         finished sequence
+    failures.log         tracebacks of the sequences that failed in the last run (removed by a
+                         clean run)
+
+Timing is wall-clock around ``init``/``update`` only (frame decoding excluded, as in got10k
+and pysot). Online, the enhancer's share is measured inside the tracker's hooks; offline, it is
+the per-frame time the ``enhance`` stage recorded.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tae.data import Sequence, write_json_atomic
+from tae.enhancers.base import Enhancer
+from tae.enhancers.offline import write_lines_atomic
+from tae.enhancers.online import ChannelOrder, OnlineEnhancer
+from tae.jobs import JobOutcome, run_jobs
+from tae.trackers.base import Hook, Tracker
+
+
+@dataclass(frozen=True)
+class TrackJob:
+    """One sequence to track (picklable for worker processes).
+
+    ``sequence`` holds the frames to feed: raw ones, or the enhanced PNGs in offline mode (then
+    ``offline_enhance_s`` has the enhance stage's per-frame seconds). ``make_enhancer`` is set
+    in online mode only.
+    """
+
+    sequence: Sequence
+    out_dir: Path
+    make_tracker: Callable[[], Tracker]
+    make_enhancer: Callable[[], Enhancer] | None = None
+    enhance_at: Hook = "frame"
+    device: str = "cpu"
+    channel_order: ChannelOrder = "rgb"
+    offline_enhance_s: tuple[float, ...] | None = None
+    mode: str = "none"
+
+
+def format_box(box: np.ndarray) -> str:
+    """``x,y,w,h`` with the full float repr (what pysot's ``test.py`` writes; every reader parses it)."""
+    return ",".join(repr(float(v)) for v in box)
+
+
+def result_file(out_dir: Path, name: str) -> Path:
+    return out_dir / f"{name}.txt"
+
+
+def is_finished(out_dir: Path, seq: Sequence) -> bool:
+    """True when ``<seq>.txt`` exists with one line per frame."""
+    path = result_file(out_dir, seq.name)
+    if not path.is_file():
+        return False
+    return len(path.read_text(encoding="utf-8").splitlines()) == len(seq)
+
+
+def track_sequence(job: TrackJob) -> int:
+    """Run OPE on one sequence and write its files; returns the frame count."""
+    seq = job.sequence
+    tracker = job.make_tracker()
+    if job.make_enhancer is not None:
+        tracker.set_enhancer(OnlineEnhancer(job.make_enhancer(), job.device, job.channel_order), where=job.enhance_at)
+    if not np.isfinite(seq.gt[0]).all():
+        raise ValueError(f"sequence {seq.name}: no ground-truth box in frame 1, cannot initialise (OPE)")
+    n = len(seq)
+    tracker.begin_sequence(seq.name, n)
+    boxes = np.empty((n, 4))
+    tracker_s, enhance_s, ok = np.empty(n), np.zeros(n), np.ones(n, dtype=bool)
+    for i in range(n):
+        frame = seq.frame(i) if tracker.reads_frames else None
+        tic = time.perf_counter()
+        boxes[i] = tracker.init(frame, seq.gt[0]) if i == 0 else tracker.update(frame)
+        elapsed = time.perf_counter() - tic
+        tracker_s[i] = elapsed - tracker.enhance_seconds
+        enhance_s[i] = tracker.enhance_seconds
+        ok[i] = tracker.last_ok
+    recorded = tracker.recorded_times()
+    if recorded is not None:
+        tracker_s = np.asarray(recorded, dtype=np.float64)
+    elif not tracker.reads_frames:
+        tracker_s = np.full(n, np.nan)  # replaying boxes says nothing about the producer's speed
+    if job.offline_enhance_s is not None:
+        enhance_s = np.asarray(job.offline_enhance_s, dtype=np.float64)
+    out = job.out_dir
+    write_json_atomic(out / "timing" / f"{seq.name}.json", {
+        "mode": job.mode,
+        "enhance_at": job.enhance_at if job.mode == "online" else None,
+        "tracker_s": [None if not np.isfinite(t) else float(t) for t in tracker_s],
+        "enhance_s": [float(t) for t in enhance_s],
+        "ok": [bool(v) for v in ok],
+        "report": tracker.report,
+    })
+    total = tracker_s + enhance_s
+    time_path = out / f"{seq.name}_time.txt"
+    if np.isfinite(total).all():
+        write_lines_atomic(time_path, [f"{t:.9f}" for t in total])
+    else:
+        time_path.unlink(missing_ok=True)
+    write_lines_atomic(result_file(out, seq.name), [format_box(b) for b in boxes])
+    return n
+
+
+def _fps(frames: int, seconds: float) -> float | None:
+    return float(frames / seconds) if frames and np.isfinite(seconds) and seconds > 0 else None
+
+
+def summarise(out_dir: Path, sequences: list[Sequence], meta: dict[str, Any]) -> dict[str, Any]:
+    """FPS per finished sequence and overall, from the ``timing/`` files; writes ``summary.json``."""
+    per_sequence: dict[str, Any] = {}
+    frames = 0
+    tracker_total = enhance_total = 0.0
+    reports: dict[str, Any] = {}
+    for seq in sequences:
+        timing_path = out_dir / "timing" / f"{seq.name}.json"
+        if not (is_finished(out_dir, seq) and timing_path.is_file()):
+            continue
+        timing = json.loads(timing_path.read_text(encoding="utf-8"))
+        t = np.array([np.nan if v is None else v for v in timing["tracker_s"]], dtype=np.float64)
+        e = np.array(timing["enhance_s"], dtype=np.float64)
+        per_sequence[seq.name] = {
+            "frames": len(t),
+            "fps_tracker": _fps(len(t), float(t.sum())),
+            "fps_total": _fps(len(t), float((t + e).sum())),
+            "ok_false_frames": int(len(timing["ok"]) - sum(timing["ok"])),
+            "mode": timing["mode"],
+        }
+        if timing["report"]:
+            reports[seq.name] = timing["report"]
+        frames += len(t)
+        tracker_total += float(t.sum())
+        enhance_total += float(e.sum())
+    summary = {
+        **meta,
+        "sequences_finished": len(per_sequence),
+        "sequences_missing": [s.name for s in sequences if s.name not in per_sequence],
+        "frames": frames,
+        "fps_tracker": _fps(frames, tracker_total),
+        "fps_total": _fps(frames, tracker_total + enhance_total),
+        "per_sequence": per_sequence,
+        "reports": reports,
+    }
+    write_json_atomic(out_dir / "summary.json", summary)
+    return summary
+
+
+@dataclass
+class TrackOutcome:
+    """What a run did: sequences run now, skipped as finished, failed (with tracebacks)."""
+
+    out_dir: Path
+    ran: list[str] = field(default_factory=list)
+    skipped: list[str] = field(default_factory=list)
+    failures: dict[str, str] = field(default_factory=dict)
+    summary: dict[str, Any] = field(default_factory=dict)
+
+
+def write_failure_log(path: Path, outcome: JobOutcome) -> None:
+    """Tracebacks of this run's failed items, or no file at all when none failed."""
+    if not outcome.failures:
+        path.unlink(missing_ok=True)
+        return
+    stamp = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+    lines = [f"# {len(outcome.failures)} failed ({stamp})"]
+    for name, trace in sorted(outcome.failures.items()):
+        lines += [f"== {name}", trace.rstrip()]
+    write_lines_atomic(path, lines)
+
+
+def run_tracking(
+    jobs: list[TrackJob],
+    out_dir: Path,
+    meta: dict[str, Any],
+    n_jobs: int = 1,
+    threads: int | None = None,
+    force: bool = False,
+) -> TrackOutcome:
+    """Run every job not yet finished (all with ``force``), then write the failure log and summary."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    result = TrackOutcome(out_dir)
+    todo: dict[str, TrackJob] = {}
+    for job in jobs:
+        if not force and is_finished(out_dir, job.sequence):
+            result.skipped.append(job.sequence.name)
+        else:
+            todo[job.sequence.name] = job
+    outcome = run_jobs(track_sequence, todo, n_jobs, threads, desc=f"track {meta.get('tracker', '')}",
+                       frames_of=lambda frames: frames)
+    write_failure_log(out_dir / "failures.log", outcome)
+    result.ran = sorted(outcome.results)
+    result.failures = outcome.failures
+    result.summary = summarise(out_dir, [j.sequence for j in jobs], meta)
+    return result

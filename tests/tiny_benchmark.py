@@ -1,0 +1,38 @@
+"""A tiny benchmark for tracker tests: short sequences of small textured frames, a moving square."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from tae.data import Benchmark, Sequence, write_frame, write_index
+
+
+def make_tiny_benchmark(prepared: Path, name: str = "tiny", n_sequences: int = 3, n_frames: int = 10,
+                        size: tuple[int, int] = (64, 48), seed: int = 0) -> Benchmark:
+    """Write ``prepared/<name>/index.json`` + PNG frames; returns the benchmark (all sequences in ``test``)."""
+    rng = np.random.default_rng(seed)
+    width, height = size
+    root = prepared / name / "frames"
+    sequences = {}
+    for s in range(n_sequences):
+        background = (rng.integers(0, 90, (height, width, 3))).astype(np.uint8)
+        target = rng.integers(120, 256, (14, 16, 3)).astype(np.uint8)
+        vx, vy = rng.uniform(-1.5, 1.5, 2)
+        x0, y0 = 20.0 + s, 15.0
+        frames, gt = [], []
+        for i in range(n_frames):
+            x, y = x0 + vx * i, y0 + vy * i
+            frame = background.copy()
+            xi, yi = int(round(x)), int(round(y))
+            frame[yi:yi + 14, xi:xi + 16] = target
+            path = root / f"seq{s}" / f"{i + 1:04d}.png"
+            path.parent.mkdir(parents=True, exist_ok=True)
+            write_frame(path, frame)
+            frames.append(path)
+            gt.append([xi + 0.25, yi + 0.5, 16.0, 14.0])
+        sequences[f"seq{s}"] = Sequence(f"seq{s}", tuple(frames), np.array(gt), frame_size=size)
+    benchmark = Benchmark(name, root, sequences, {"test": sorted(sequences)})
+    write_index(benchmark, prepared / name / "index.json")
+    return benchmark
