@@ -59,6 +59,18 @@ def test_opencv_tracker_follows_the_square_with_float_boxes(name):
         assert float(np.mean(iou(np.array(boxes), gt[1:]))) > 0.4
 
 
+@pytest.mark.parametrize("name", [n for n in OPENCV if n not in cv_trackers.NOT_REPEATABLE])
+def test_seeded_opencv_trackers_repeat_exactly(name):
+    frames, _ = _moving_square(6)
+
+    def run() -> np.ndarray:
+        tracker = make_tracker(name, seed=5)
+        return np.array([tracker.init(frames[0], [25.0, 20.0, 18.0, 16.0])] + [tracker.update(f) for f in frames[1:]])
+
+    assert make_tracker(name).deterministic
+    np.testing.assert_array_equal(run(), run())
+
+
 class _FakeCV:
     def __init__(self, results):
         self.results = list(results)

@@ -10,6 +10,7 @@ and the others go on; a worker that dies (killed, segfault) fails the items it l
 from __future__ import annotations
 
 import os
+import sys
 import time
 import traceback
 from collections.abc import Callable, Mapping
@@ -28,11 +29,13 @@ def default_threads(n_jobs: int) -> int:
 
 
 def limit_threads(threads: int) -> None:
-    """Limit torch's and OpenCV's thread pools in this process."""
+    """Limit torch's (now, or when it is first imported here) and OpenCV's thread pools."""
     import cv2
-    import torch
 
-    torch.set_num_threads(threads)
+    for variable in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ[variable] = str(threads)  # read by torch at import: workers import it lazily
+    if "torch" in sys.modules:
+        sys.modules["torch"].set_num_threads(threads)
     cv2.setNumThreads(threads)
 
 

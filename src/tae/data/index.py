@@ -93,6 +93,15 @@ def write_json_atomic(path: str | Path, data: Any) -> None:
     tmp.replace(path)
 
 
+def write_lines_atomic(path: str | Path, lines: list[str]) -> None:
+    """Write text ``lines`` (newline-terminated) via a temp file and rename: never a partial file."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text("".join(f"{line}\n" for line in lines), encoding="utf-8")
+    tmp.replace(path)
+
+
 def write_index(benchmark: Benchmark, path: str | Path, root: str | None = None) -> None:
     """Write ``benchmark`` to ``path`` as ``index.json`` (atomically)."""
     write_json_atomic(path, index_dict(benchmark, root))

@@ -11,7 +11,6 @@ Layout under ``<enhanced root>`` (``${paths.data}/enhanced/<benchmark>/<enhancer
 
 from __future__ import annotations
 
-import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -19,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tae.data import Sequence, write_frame
+from tae.data import Sequence, write_frame, write_lines_atomic
 from tae.enhancers.base import Enhancer
 from tae.enhancers.online import ChannelOrder, OnlineEnhancer
 from tae.errors import DataFormatError
@@ -33,14 +32,6 @@ def enhanced_frame_paths(root: Path, seq: Sequence) -> list[Path]:
 def time_file(root: Path, name: str) -> Path:
     """The per-frame timing file of a sequence (its presence marks the sequence finished)."""
     return root / f"{name}_time.txt"
-
-
-def write_lines_atomic(path: Path, lines: list[str]) -> None:
-    """Write text lines via a temp file and rename (never a partial file)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text("".join(f"{line}\n" for line in lines), encoding="utf-8")
-    tmp.replace(path)
 
 
 def read_seconds(path: Path, n_frames: int) -> np.ndarray:

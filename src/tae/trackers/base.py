@@ -24,11 +24,12 @@ from __future__ import annotations
 import time
 from abc import ABC, abstractmethod
 from collections.abc import Callable
-from typing import Any, ClassVar, Literal
+from typing import TYPE_CHECKING, Any, ClassVar, Literal
 
 import numpy as np
 
-from tae.enhancers.online import OnlineEnhancer
+if TYPE_CHECKING:  # no torch import for trackers that never see an enhancer
+    from tae.enhancers.online import OnlineEnhancer
 
 Hook = Literal["frame", "crops"]
 
@@ -54,6 +55,8 @@ class Tracker(ABC):
     name: ClassVar[str] = "tracker"
     enhancer_hooks: ClassVar[tuple[Hook, ...]] = ("frame",)
     """Where an online enhancer can act on this tracker (``"crops"`` only for crop-based ones)."""
+    deterministic: ClassVar[bool] = True
+    """False where the wrapped code has randomness we cannot seed (same input, different boxes)."""
     reads_frames: ClassVar[bool] = True
     """False for trackers that replay stored boxes: the runner then skips decoding frames."""
 

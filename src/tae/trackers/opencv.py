@@ -9,8 +9,12 @@ Facts this adapter rests on (``reference/trackers_ope.md`` §B, re-checked on co
 * frames go in as BGR: the RGB → BGR conversion happens here and nowhere else.
 * ``update``'s ``ok`` flag is unreliable (True on blank frames, False on recoverable frames):
   it is recorded, and on ``ok=False`` the previous box is kept so every frame has a box.
-* TLD (and others) draw from OpenCV's global RNG: ``seed`` is applied with ``cv2.setRNGSeed``
-  at every ``init`` so results do not depend on which sequences a process ran before.
+* ``seed`` is applied with ``cv2.setRNGSeed`` at every ``init``. That makes CSRT, KCF, MOSSE,
+  MedianFlow and Boosting repeat exactly (checked: same boxes twice in one process, seconds
+  apart, and across processes). **MIL and TLD do not repeat even so**: their randomness is
+  outside ``cv::theRNG`` (MIL's Haar features come from an RNG seeded with ``time(0)``), so
+  two runs of the same sequence differ; they are marked ``deterministic = False`` and the run
+  summary says so.
 """
 
 from __future__ import annotations
@@ -21,6 +25,8 @@ import cv2
 import numpy as np
 
 from tae.trackers.base import Tracker, register
+
+NOT_REPEATABLE = ("mil", "tld")
 
 # name → (legacy factory, new-API factory or None)
 ALGORITHMS: dict[str, tuple[str, str | None]] = {
@@ -93,4 +99,5 @@ class OpenCVTracker(Tracker):
 
 
 for _name in ALGORITHMS:
-    register(_name)(type(f"OpenCV_{_name}", (OpenCVTracker,), {"algorithm": _name, "__doc__": f"OpenCV {_name}."}))
+    register(_name)(type(f"OpenCV_{_name}", (OpenCVTracker,), {
+        "algorithm": _name, "deterministic": _name not in NOT_REPEATABLE, "__doc__": f"OpenCV {_name}."}))

@@ -27,16 +27,17 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tae.data import Sequence, write_json_atomic
-from tae.enhancers.base import Enhancer
-from tae.enhancers.offline import write_lines_atomic
-from tae.enhancers.online import ChannelOrder, OnlineEnhancer
+from tae.data import Sequence, write_json_atomic, write_lines_atomic
 from tae.jobs import JobOutcome, run_jobs
 from tae.trackers.base import Hook, Tracker
+
+if TYPE_CHECKING:  # torch is imported only where an enhancer runs: OpenCV-only workers start fast
+    from tae.enhancers.base import Enhancer
+    from tae.enhancers.online import ChannelOrder
 
 
 @dataclass(frozen=True)
@@ -81,6 +82,8 @@ def track_sequence(job: TrackJob) -> int:
     seq = job.sequence
     tracker = job.make_tracker()
     if job.make_enhancer is not None:
+        from tae.enhancers.online import OnlineEnhancer
+
         tracker.set_enhancer(OnlineEnhancer(job.make_enhancer(), job.device, job.channel_order), where=job.enhance_at)
     if not np.isfinite(seq.gt[0]).all():
         raise ValueError(f"sequence {seq.name}: no ground-truth box in frame 1, cannot initialise (OPE)")
