@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +16,8 @@ from tae.enhancers import Enhancer, register
 from tae.enhancers.online import OnlineEnhancer
 from tae.stages import enhance, track
 from tae.stages.config import compose
-from tiny_benchmark import make_tiny_benchmark
+from tae.trackers.runner import TrackJob, run_tracking
+from tiny_benchmark import KilledOn, make_tiny_benchmark
 
 
 @register("test_sqrt")
@@ -34,8 +36,9 @@ def bench(tmp_path):
 
 
 def _argv(tmp_path: Path, *extra: str, results: str = "results") -> list[str]:
+    """Overrides for a run in this process (``isolate=false``); pool tests set ``isolate=true``."""
     return ["++dataset.name=tiny", f"paths.prepared={tmp_path / 'prepared'}", f"paths.data={tmp_path / 'data'}",
-            f"paths.results={tmp_path / results}", *extra]
+            f"paths.results={tmp_path / results}", "track.isolate=false", "enhance.isolate=false", *extra]
 
 
 def _texts(folder: Path) -> dict[str, str]:
@@ -70,14 +73,15 @@ def test_track_writes_scorable_results_and_resumes_after_a_kill(tmp_path, bench)
 
 def test_results_do_not_depend_on_n_jobs(tmp_path, bench):
     track.run(compose(_argv(tmp_path, "tracker=boosting", "track.n_jobs=1", results="one")))
-    track.run(compose(_argv(tmp_path, "tracker=boosting", "track.n_jobs=2", "track.torch_threads=1", results="two")))
+    track.run(compose(_argv(tmp_path, "tracker=boosting", "track.n_jobs=2", "track.torch_threads=1",
+                             "track.isolate=true", results="two")))
     one, two = _texts(tmp_path / "one" / "tiny" / "boosting" / "none"), _texts(tmp_path / "two" / "tiny" / "boosting" / "none")
     assert len(one) == 3 and one == two
 
 
 def test_a_failing_sequence_is_isolated_and_named(tmp_path, bench, capsys):
     bench["seq1"].frames[4].write_bytes(b"not a png")
-    code = track.main(_argv(tmp_path, "tracker=kcf", "track.n_jobs=2", "track.torch_threads=1"))
+    code = track.main(_argv(tmp_path, "tracker=kcf", "track.n_jobs=2", "track.torch_threads=1", "track.isolate=true"))
     out = tmp_path / "results" / "tiny" / "kcf" / "none"
     assert code == 1
     err = capsys.readouterr().err
@@ -90,6 +94,15 @@ def test_a_failing_sequence_is_isolated_and_named(tmp_path, bench, capsys):
     bench["seq1"].frames[4].write_bytes(bench["seq1"].frames[3].read_bytes())
     assert track.main(_argv(tmp_path, "tracker=kcf")) == 0
     assert sorted(_texts(out)) == ["seq0.txt", "seq1.txt", "seq2.txt"] and not (out / "failures.log").exists()
+
+
+def test_a_worker_killed_by_one_sequence_fails_only_that_sequence(tmp_path):
+    bench = make_tiny_benchmark(tmp_path / "prepared", n_sequences=4, n_frames=3)
+    out = tmp_path / "results"
+    jobs = [TrackJob(seq, out, partial(KilledOn, "seq1")) for seq in bench]
+    outcome = run_tracking(jobs, out, {"tracker": "killed_on"}, n_jobs=2, threads=1)
+    assert list(outcome.failures) == ["seq1"] and "worker process died" in outcome.failures["seq1"]
+    assert outcome.ran == ["seq0", "seq2", "seq3"] and sorted(_texts(out)) == ["seq0.txt", "seq2.txt", "seq3.txt"]
 
 
 def test_offline_and_online_enhancement_give_the_same_boxes(tmp_path, bench):

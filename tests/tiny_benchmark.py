@@ -1,12 +1,16 @@
-"""A tiny benchmark for tracker tests: short sequences of small textured frames, a moving square."""
+"""A tiny benchmark for tracker tests (short sequences of small textured frames, a moving square),
+and a tracker whose worker dies; kept free of torch so worker processes start fast."""
 
 from __future__ import annotations
 
+import os
+import signal
 from pathlib import Path
 
 import numpy as np
 
 from tae.data import Benchmark, Sequence, write_frame, write_index
+from tae.trackers import Tracker
 
 
 def make_tiny_benchmark(prepared: Path, name: str = "tiny", n_sequences: int = 3, n_frames: int = 10,
@@ -36,3 +40,24 @@ def make_tiny_benchmark(prepared: Path, name: str = "tiny", n_sequences: int = 3
     benchmark = Benchmark(name, root, sequences, {"test": sorted(sequences)})
     write_index(benchmark, prepared / name / "index.json")
     return benchmark
+
+
+class KilledOn(Tracker):
+    """Replays the ground truth, but its process dies (SIGKILL, like a segfault) on one sequence."""
+
+    reads_frames = False
+
+    def __init__(self, victim: str) -> None:
+        super().__init__()
+        self.victim = victim
+
+    def begin_sequence(self, name: str, n_frames: int) -> None:
+        super().begin_sequence(name, n_frames)
+        if name == self.victim:
+            os.kill(os.getpid(), signal.SIGKILL)
+
+    def _init(self, frame_rgb, box):
+        self.box = box
+
+    def _update(self, frame_rgb):
+        return self.box, True

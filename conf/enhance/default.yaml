@@ -2,6 +2,7 @@
 split: test
 sequences: null
 n_jobs: 1
+isolate: true          # run sequences in worker processes even with n_jobs=1 (a native crash fails one sequence)
 torch_threads: null
 device: cpu
 channel_order: rgb

@@ -4,6 +4,7 @@ enhance_at: auto       # online hook: frame | crops | auto (crops where the trac
 split: test            # split of the prepared benchmark (all = every sequence)
 sequences: null        # optional list of sequence names to restrict the run
 n_jobs: 1              # worker processes (one sequence each at a time)
+isolate: true          # run sequences in worker processes even with n_jobs=1 (a native crash fails one sequence)
 torch_threads: null    # threads per worker; null = cpu_count // n_jobs
 device: cpu            # where an online enhancer runs (cpu, cuda, cuda:1)
 channel_order: rgb     # what the enhancer sees: rgb | bgr (reproduces harnesses that fed BGR)

@@ -1,10 +1,10 @@
 """Run one function over many independent items (sequences) in processes, isolating failures.
 
-Used by the ``enhance`` and ``track`` stages. ``n_jobs=1`` runs in this process; ``n_jobs>1``
-uses a ``spawn`` process pool (no fork: torch and OpenMP thread pools do not survive a fork
+Used by the ``enhance`` and ``track`` stages. Items run in a ``spawn`` process pool (no fork: torch and OpenMP thread pools do not survive a fork
 safely). Each worker limits torch and OpenCV to ``threads`` threads so ``n_jobs × threads``
 does not oversubscribe the machine. An exception in one item is captured with its traceback
-and the others go on; a worker that dies (killed, segfault) fails the items it left unfinished.
+and the others go on; a worker that dies (killed, segfault) fails only the item that killed it
+(see ``run_jobs``). ``isolate=False`` with ``n_jobs=1`` runs in this process instead.
 """
 
 from __future__ import annotations
@@ -54,6 +54,26 @@ def _call(fn: Callable[[Any], Any], arg: Any) -> tuple[Any, str | None]:
         return None, traceback.format_exc()
 
 
+_DIED = ("worker process died while running this item (killed, out of memory, or a crash in native "
+         "code such as a segfault); the items around it were rerun one at a time to single it out\n")
+
+
+def _pool_round(fn: Callable[[Any], Any], keys: list[str], items: Mapping[str, Any], workers: int, threads: int,
+                record: Callable[[str, Any, str | None], None]) -> list[str]:
+    """Run ``keys`` in a fresh pool; returns, in submission order, the keys lost to a dead worker."""
+    lost: list[str] = []
+    with ProcessPoolExecutor(max_workers=min(workers, len(keys)), mp_context=get_context("spawn"),
+                             initializer=limit_threads, initargs=(threads,)) as pool:
+        futures = {pool.submit(_call, fn, items[key]): key for key in keys}
+        for future in as_completed(futures):
+            try:
+                record(futures[future], *future.result())
+            except BrokenProcessPool:
+                lost.append(futures[future])
+    order = {key: i for i, key in enumerate(keys)}
+    return sorted(lost, key=order.__getitem__)
+
+
 def run_jobs(
     fn: Callable[[Any], Any],
     items: Mapping[str, Any],
@@ -61,10 +81,16 @@ def run_jobs(
     threads: int | None = None,
     desc: str = "jobs",
     frames_of: Callable[[Any], int] = lambda result: 0,
+    isolate: bool = True,
 ) -> JobOutcome:
-    """``fn(item)`` for every item (``fn`` and items must pickle when ``n_jobs > 1``).
+    """``fn(item)`` for every item (``fn`` and items must pickle when run in processes).
 
-    The progress bar counts items and shows frames/s from ``frames_of(result)``.
+    With ``isolate`` (or ``n_jobs > 1``) items run in worker processes, so even a native crash
+    (OpenCV's legacy Boosting segfaults on some small targets) fails only its own item: after a
+    worker dies, the items it took down are rerun one at a time until the one that kills its
+    worker is found, and the rest go back to ``n_jobs`` workers. ``isolate=False`` with
+    ``n_jobs=1`` runs in this process. The progress bar counts items and shows frames/s from
+    ``frames_of(result)``.
     """
     outcome = JobOutcome()
     if not items:
@@ -84,21 +110,20 @@ def run_jobs(
         bar.set_postfix(frames_per_s=f"{frames / max(time.perf_counter() - start, 1e-9):.1f}", failed=len(outcome.failures))
 
     try:
-        if n_jobs <= 1:
+        if n_jobs <= 1 and not isolate:
             limit_threads(threads)
             for key, arg in items.items():
                 record(key, *_call(fn, arg))
             return outcome
-        with ProcessPoolExecutor(
-            max_workers=min(n_jobs, len(items)), mp_context=get_context("spawn"),
-            initializer=limit_threads, initargs=(threads,),
-        ) as pool:
-            futures = {pool.submit(_call, fn, arg): key for key, arg in items.items()}
-            for future in as_completed(futures):
-                try:
-                    record(futures[future], *future.result())
-                except BrokenProcessPool as err:
-                    record(futures[future], None, f"worker process died: {err!r}\n")
+        queue, workers = list(items), max(1, n_jobs)
+        while queue:
+            lost = _pool_round(fn, queue, items, workers, threads, record)
+            if lost and workers == 1:  # one worker runs in order: the first lost item killed it
+                record(lost[0], None, _DIED)
+                lost, workers = lost[1:], max(1, n_jobs)
+            elif lost:
+                workers = 1
+            queue = lost
         return outcome
     finally:
         bar.close()

@@ -34,7 +34,7 @@ def run(cfg: DictConfig) -> dict[str, int]:
     }
     root.mkdir(parents=True, exist_ok=True)
     outcome = run_jobs(enhance_sequence, jobs, int(stage.n_jobs), stage.get("torch_threads"),
-                       desc=f"enhance {root.name}", frames_of=lambda frames: frames)
+                       desc=f"enhance {root.name}", frames_of=lambda frames: frames, isolate=bool(stage.isolate))
     write_failure_log(root / "failures.log", outcome)
     raise_failures(outcome.failures, root / "failures.log")
     return outcome.results

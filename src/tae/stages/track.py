@@ -63,7 +63,8 @@ def run(cfg: DictConfig) -> TrackOutcome:
             "enhance_at": enhance_at if mode == "online" else None, "channel_order": stage.channel_order,
             "device": str(stage.device), "n_jobs": int(stage.n_jobs), "split": stage.split,
             "deterministic": probe.deterministic}
-    outcome = run_tracking(jobs, out_dir, meta, int(stage.n_jobs), stage.get("torch_threads"), bool(stage.force))
+    outcome = run_tracking(jobs, out_dir, meta, int(stage.n_jobs), stage.get("torch_threads"), bool(stage.force),
+                           bool(stage.isolate))
     print(f"tae track: {len(outcome.ran)} run, {len(outcome.skipped)} already finished, "
           f"{len(outcome.failures)} failed -> {out_dir}; fps tracker {outcome.summary['fps_tracker']}, "
           f"with enhancer {outcome.summary['fps_total']}")

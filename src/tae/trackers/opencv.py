@@ -15,6 +15,8 @@ Facts this adapter rests on (``reference/trackers_ope.md`` §B, re-checked on co
   outside ``cv::theRNG`` (MIL's Haar features come from an RNG seeded with ``time(0)``), so
   two runs of the same sequence differ; they are marked ``deterministic = False`` and the run
   summary says so.
+* OpenCV's legacy **Boosting segfaults** on some small targets (seen on a 12x19 px NightSynth
+  truck, contrib 5.1); the runner's worker processes turn that into one failed sequence.
 """
 
 from __future__ import annotations

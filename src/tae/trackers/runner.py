@@ -198,6 +198,7 @@ def run_tracking(
     n_jobs: int = 1,
     threads: int | None = None,
     force: bool = False,
+    isolate: bool = True,
 ) -> TrackOutcome:
     """Run every job not yet finished (all with ``force``), then write the failure log and summary."""
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -209,7 +210,7 @@ def run_tracking(
         else:
             todo[job.sequence.name] = job
     outcome = run_jobs(track_sequence, todo, n_jobs, threads, desc=f"track {meta.get('tracker', '')}",
-                       frames_of=lambda frames: frames)
+                       frames_of=lambda frames: frames, isolate=isolate)
     write_failure_log(out_dir / "failures.log", outcome)
     result.ran = sorted(outcome.results)
     result.failures = outcome.failures
