@@ -15,8 +15,9 @@ Facts this adapter rests on (``reference/trackers_ope.md`` §B, re-checked on co
   outside ``cv::theRNG`` (MIL's Haar features come from an RNG seeded with ``time(0)``), so
   two runs of the same sequence differ; they are marked ``deterministic = False`` and the run
   summary says so.
-* OpenCV's legacy **Boosting segfaults** on some small targets (seen on a 12x19 px NightSynth
-  truck, contrib 5.1); the runner's worker processes turn that into one failed sequence.
+* OpenCV's legacy **Boosting segfaults** in ``update`` on small targets (contrib 5.1: an 11x19.7
+  box on a 480x270 NightSynth frame crashes, 12x19 does not; every default-preset NightSynth
+  sequence we tried crashed). The runner's worker processes turn that into one failed sequence.
 """
 
 from __future__ import annotations
