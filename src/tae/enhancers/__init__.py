@@ -6,9 +6,6 @@ Every module in this package that defines an enhancer registers it with ``@regis
 
 from __future__ import annotations
 
-import importlib
-import pkgutil
-
 from tae.enhancers.base import (
     ENHANCERS,
     CheckpointError,
@@ -20,6 +17,7 @@ from tae.enhancers.base import (
     register,
     unwrap_state_dict,
 )
+from tae.registry import import_modules
 
 _DISCOVERED = False
 
@@ -28,9 +26,7 @@ def discover() -> dict[str, type[Enhancer]]:
     """Import every enhancer module so that all enhancers are registered; returns the registry."""
     global _DISCOVERED
     if not _DISCOVERED:
-        for info in pkgutil.iter_modules(__path__):
-            if not info.name.startswith("_") and info.name != "base":
-                importlib.import_module(f"{__name__}.{info.name}")
+        import_modules(__name__, __path__, ("base",))
         _DISCOVERED = True
     return ENHANCERS
 

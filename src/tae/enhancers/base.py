@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -10,20 +10,11 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from tae.registry import registrar
+
 ENHANCERS: dict[str, type[Enhancer]] = {}
-
-
-def register(name: str) -> Callable[[type[Enhancer]], type[Enhancer]]:
-    """Class decorator registering an enhancer under ``name`` for ``load_enhancer``."""
-
-    def wrap(cls: type[Enhancer]) -> type[Enhancer]:
-        if name in ENHANCERS and ENHANCERS[name] is not cls:
-            raise ValueError(f"enhancer name {name!r} registered twice ({ENHANCERS[name].__name__}, {cls.__name__})")
-        cls.name = name
-        ENHANCERS[name] = cls
-        return cls
-
-    return wrap
+register = registrar(ENHANCERS, "enhancer")
+"""Class decorator ``@register(name)`` registering an enhancer for ``load_enhancer``."""
 
 
 class Enhancer(nn.Module):

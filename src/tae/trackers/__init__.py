@@ -6,9 +6,7 @@ Every module in this package that defines a tracker registers it with ``@registe
 
 from __future__ import annotations
 
-import importlib
-import pkgutil
-
+from tae.registry import import_modules
 from tae.trackers.base import TRACKERS, Tracker, make_tracker, register
 
 _DISCOVERED = False
@@ -19,9 +17,7 @@ def discover() -> dict[str, type[Tracker]]:
     """Import every tracker module so that all trackers are registered; returns the registry."""
     global _DISCOVERED
     if not _DISCOVERED:
-        for info in pkgutil.iter_modules(__path__):
-            if not info.name.startswith("_") and info.name not in _NOT_TRACKERS:
-                importlib.import_module(f"{__name__}.{info.name}")
+        import_modules(__name__, __path__, _NOT_TRACKERS)
         _DISCOVERED = True
     return TRACKERS
 

@@ -23,10 +23,11 @@ from __future__ import annotations
 
 import time
 from abc import ABC, abstractmethod
-from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, ClassVar, Literal
 
 import numpy as np
+
+from tae.registry import registrar
 
 if TYPE_CHECKING:  # no torch import for trackers that never see an enhancer
     from tae.enhancers.online import OnlineEnhancer
@@ -34,19 +35,8 @@ if TYPE_CHECKING:  # no torch import for trackers that never see an enhancer
 Hook = Literal["frame", "crops"]
 
 TRACKERS: dict[str, type[Tracker]] = {}
-
-
-def register(name: str) -> Callable[[type[Tracker]], type[Tracker]]:
-    """Class decorator registering a tracker under ``name`` for ``make_tracker``."""
-
-    def wrap(cls: type[Tracker]) -> type[Tracker]:
-        if name in TRACKERS and TRACKERS[name] is not cls:
-            raise ValueError(f"tracker name {name!r} registered twice ({TRACKERS[name].__name__}, {cls.__name__})")
-        cls.name = name
-        TRACKERS[name] = cls
-        return cls
-
-    return wrap
+register = registrar(TRACKERS, "tracker")
+"""Class decorator ``@register(name)`` registering a tracker for ``make_tracker``."""
 
 
 class Tracker(ABC):
