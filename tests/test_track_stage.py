@@ -69,6 +69,8 @@ def test_track_writes_scorable_results_and_resumes_after_a_kill(tmp_path, bench)
     assert _texts(out) == first
     forced = track.run(compose(_argv(tmp_path, "tracker=kcf", "track.force=true")))
     assert forced.ran == ["seq0", "seq1", "seq2"] and _texts(out) == first
+    changed = track.run(compose(_argv(tmp_path, "tracker=kcf", "tracker.api=new")))  # other settings: redone
+    assert changed.ran == ["seq0", "seq1", "seq2"] and not changed.skipped
 
 
 def test_results_do_not_depend_on_n_jobs(tmp_path, bench):
@@ -116,6 +118,8 @@ def test_offline_and_online_enhancement_give_the_same_boxes(tmp_path, bench):
             assert enhanced.mean() > seq.frame(i).mean() + 10  # the enhancer really changed the frames
         assert len((root / f"{seq.name}_time.txt").read_text().split()) == len(seq)
     assert enhance.run(compose(_argv(tmp_path, "enhancer.name=test_sqrt"))) == {}  # finished: skipped
+    with pytest.raises(ValueError, match="were made with"):  # never mix frames of two settings
+        enhance.run(compose(_argv(tmp_path, "enhancer.name=test_sqrt", "enhance.channel_order=bgr")))
 
     track.run(compose(_argv(tmp_path, "tracker=kcf", "enhancer.name=test_sqrt", "track.mode=offline", results="off")))
     track.run(compose(_argv(tmp_path, "tracker=kcf", "enhancer.name=test_sqrt", "track.mode=online", results="on")))

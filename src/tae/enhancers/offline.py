@@ -7,21 +7,44 @@ Layout under ``<enhanced root>`` (``${paths.data}/enhanced/<benchmark>/<enhancer
     <seq>_time.txt             per-frame seconds of the enhancer (forward pass and the uint8
                                conversion; no decoding or PNG writing); written last, so its
                                presence marks a finished sequence (resume skips it)
+    enhancer.json              the settings the frames were made with (enhancer config, channel
+                               order, batch size); a run with other settings refuses to mix
+                               frames unless forced
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
+import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from tae.data import Sequence, write_frame, write_lines_atomic
+from tae.data import Sequence, write_frame, write_json_atomic, write_lines_atomic
 from tae.enhancers.base import Enhancer
 from tae.enhancers.online import ChannelOrder, OnlineEnhancer
 from tae.errors import DataFormatError
+
+
+MANIFEST = "enhancer.json"
+
+
+def read_manifest(root: Path) -> dict[str, Any] | None:
+    """The settings the frames under ``root`` were made with (``None`` before any run)."""
+    path = root / MANIFEST
+    return json.loads(path.read_text(encoding="utf-8")) if path.is_file() else None
+
+
+def claim_root(root: Path, settings: dict[str, Any], force: bool) -> None:
+    """Record ``settings`` for ``root``; refuse frames made with other settings unless ``force``."""
+    existing = read_manifest(root)
+    if existing is not None and existing != settings and not force:
+        raise DataFormatError(root / MANIFEST, f"enhanced frames here were made with {existing}, not {settings}; "
+                              "rerun with force=true to replace them or set a different label")
+    write_json_atomic(root / MANIFEST, settings)
 
 
 def enhanced_frame_paths(root: Path, seq: Sequence) -> list[Path]:

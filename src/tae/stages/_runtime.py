@@ -43,6 +43,14 @@ def enhancer_label(cfg: DictConfig, stage: DictConfig) -> str:
     return str(stage.get("label") or cfg.enhancer.name)
 
 
+def enhancer_settings(cfg: DictConfig, stage: DictConfig) -> dict[str, Any]:
+    """What an enhanced frame depends on: the enhancer config and the conversion settings."""
+    settings = {"enhancer": OmegaConf.to_container(cfg.enhancer, resolve=True), "channel_order": stage.channel_order}
+    if "batch_size" in stage:
+        settings["batch_size"] = int(stage.batch_size)
+    return settings
+
+
 def enhanced_root(cfg: DictConfig, benchmark: Benchmark, label: str) -> Path:
     """``${paths.data}/enhanced/<benchmark>/<enhancer>``."""
     return Path(cfg.paths.data) / "enhanced" / benchmark.name / label

@@ -6,12 +6,13 @@ import sys
 
 from omegaconf import DictConfig
 
-from tae.enhancers.offline import EnhanceJob, enhance_sequence, is_enhanced
+from tae.enhancers.offline import EnhanceJob, claim_root, enhance_sequence, is_enhanced
 from tae.jobs import run_jobs
 from tae.stages._runtime import (
     SequencesFailed,
     enhanced_root,
     enhancer_label,
+    enhancer_settings,
     factory,
     load_benchmark,
     raise_failures,
@@ -27,12 +28,12 @@ def run(cfg: DictConfig) -> dict[str, int]:
     benchmark = load_benchmark(cfg)
     root = enhanced_root(cfg, benchmark, enhancer_label(cfg, stage))
     make_enhancer = factory(cfg.enhancer)
+    claim_root(root, enhancer_settings(cfg, stage), bool(stage.force))
     jobs = {
         seq.name: EnhanceJob(seq, root, make_enhancer, str(stage.device), stage.channel_order, int(stage.batch_size))
         for seq in split_sequences(benchmark, stage.split, stage.get("sequences"))
         if stage.force or not is_enhanced(root, seq)
     }
-    root.mkdir(parents=True, exist_ok=True)
     outcome = run_jobs(enhance_sequence, jobs, int(stage.n_jobs), stage.get("torch_threads"),
                        desc=f"enhance {root.name}", frames_of=lambda frames: frames, isolate=bool(stage.isolate))
     write_failure_log(root / "failures.log", outcome)

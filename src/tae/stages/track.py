@@ -5,14 +5,15 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
-from tae.enhancers.offline import enhanced_sequence, read_seconds, time_file
+from tae.enhancers.offline import enhanced_sequence, read_manifest, read_seconds, time_file
 from tae.enhancers.online import is_identity
 from tae.stages._runtime import (
     SequencesFailed,
     enhanced_root,
     enhancer_label,
+    enhancer_settings,
     factory,
     load_benchmark,
     raise_failures,
@@ -49,6 +50,11 @@ def run(cfg: DictConfig) -> TrackOutcome:
         raise ValueError(f"tracker {probe.name!r} has no {enhance_at!r} hook (offers: {', '.join(probe.enhancer_hooks)})")
     out_dir = Path(cfg.paths.results) / benchmark.name / probe.label / label
     root = enhanced_root(cfg, benchmark, label)
+    settings = {"tracker": OmegaConf.to_container(cfg.tracker, resolve=True), "mode": mode}
+    if mode == "online":
+        settings.update(enhancer_settings(cfg, stage), enhance_at=enhance_at)
+    elif mode == "offline":
+        settings["enhanced_with"] = read_manifest(root)
     jobs = []
     for seq in sequences:
         offline_s = None
@@ -57,7 +63,7 @@ def run(cfg: DictConfig) -> TrackOutcome:
             seq = enhanced_sequence(root, seq)
         jobs.append(TrackJob(
             seq, out_dir, make_tracker, make_enhancer if mode == "online" else None, enhance_at,
-            str(stage.device), stage.channel_order, offline_s, mode,
+            str(stage.device), stage.channel_order, offline_s, mode, settings,
         ))
     meta = {"benchmark": benchmark.name, "tracker": probe.label, "enhancer": label, "mode": mode,
             "enhance_at": enhance_at if mode == "online" else None, "channel_order": stage.channel_order,

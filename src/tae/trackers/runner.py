@@ -4,11 +4,12 @@ Per sequence, in ``out_dir`` (``results/<benchmark>/<tracker>/<enhancer>/``)::
 
     <seq>.txt            one ``x,y,w,h`` line per frame (frame 1 = the init box), full float
                          repr; written last and atomically: its presence with the right line
-                         count marks the sequence finished (a rerun skips it unless ``force``)
+                         count, made with the same settings, marks the sequence finished (a
+                         rerun skips it unless ``force``; changed settings redo it)
     <seq>_time.txt       per-frame seconds, tracker + enhancement (what FPS with the enhancer
                          is computed from); absent for replayed results without times
-    timing/<seq>.json    per-frame ``tracker_s``, ``enhance_s`` and the tracker's ``ok`` flags,
-                         plus the tracker's per-sequence report (conventions detected, ...)
+    timing/<seq>.json    the settings, per-frame ``tracker_s``, ``enhance_s`` and the tracker's
+                         ``ok`` flags, and its per-sequence report (conventions detected, ...)
     summary.json         FPS of the tracker alone and of tracker + enhancer, per sequence and
                          overall (frames / summed seconds, frame 1 included), for every
                          finished sequence
@@ -58,6 +59,9 @@ class TrackJob:
     channel_order: ChannelOrder = "rgb"
     offline_enhance_s: tuple[float, ...] | None = None
     mode: str = "none"
+    settings: dict[str, Any] = field(default_factory=dict)
+    """What produced the results (tracker and enhancer configs, mode, ...): recorded per sequence;
+    a finished sequence made with other settings is redone, not silently kept."""
 
 
 def format_box(box: np.ndarray) -> str:
@@ -69,12 +73,19 @@ def result_file(out_dir: Path, name: str) -> Path:
     return out_dir / f"{name}.txt"
 
 
-def is_finished(out_dir: Path, seq: Sequence) -> bool:
-    """True when ``<seq>.txt`` exists with one line per frame."""
+def timing_file(out_dir: Path, name: str) -> Path:
+    return out_dir / "timing" / f"{name}.json"
+
+
+def is_finished(out_dir: Path, seq: Sequence, settings: dict[str, Any] | None = None) -> bool:
+    """True when ``<seq>.txt`` has one line per frame (and, given ``settings``, was made with them)."""
     path = result_file(out_dir, seq.name)
-    if not path.is_file():
+    if not path.is_file() or len(path.read_text(encoding="utf-8").splitlines()) != len(seq):
         return False
-    return len(path.read_text(encoding="utf-8").splitlines()) == len(seq)
+    if settings is None:
+        return True
+    timing = timing_file(out_dir, seq.name)
+    return timing.is_file() and json.loads(timing.read_text(encoding="utf-8")).get("settings") == settings
 
 
 def track_sequence(job: TrackJob) -> int:
@@ -107,7 +118,8 @@ def track_sequence(job: TrackJob) -> int:
     if job.offline_enhance_s is not None:
         enhance_s = np.asarray(job.offline_enhance_s, dtype=np.float64)
     out = job.out_dir
-    write_json_atomic(out / "timing" / f"{seq.name}.json", {
+    write_json_atomic(timing_file(out, seq.name), {
+        "settings": job.settings,
         "mode": job.mode,
         "enhance_at": job.enhance_at if job.mode == "online" else None,
         "tracker_s": [None if not np.isfinite(t) else float(t) for t in tracker_s],
@@ -129,16 +141,18 @@ def _fps(frames: int, seconds: float) -> float | None:
     return float(frames / seconds) if frames and np.isfinite(seconds) and seconds > 0 else None
 
 
-def summarise(out_dir: Path, sequences: list[Sequence], meta: dict[str, Any]) -> dict[str, Any]:
-    """FPS per finished sequence and overall, from the ``timing/`` files; writes ``summary.json``."""
+def summarise(out_dir: Path, jobs: list[TrackJob], meta: dict[str, Any]) -> dict[str, Any]:
+    """FPS per sequence finished with the jobs' settings, and overall; writes ``summary.json``."""
+    sequences = [job.sequence for job in jobs]
     per_sequence: dict[str, Any] = {}
     frames = 0
     tracker_total = enhance_total = 0.0
     reports: dict[str, Any] = {}
-    for seq in sequences:
-        timing_path = out_dir / "timing" / f"{seq.name}.json"
-        if not (is_finished(out_dir, seq) and timing_path.is_file()):
+    for job in jobs:
+        seq = job.sequence
+        if not is_finished(out_dir, seq, job.settings):
             continue
+        timing_path = timing_file(out_dir, seq.name)
         timing = json.loads(timing_path.read_text(encoding="utf-8"))
         t = np.array([np.nan if v is None else v for v in timing["tracker_s"]], dtype=np.float64)
         e = np.array(timing["enhance_s"], dtype=np.float64)
@@ -205,7 +219,7 @@ def run_tracking(
     result = TrackOutcome(out_dir)
     todo: dict[str, TrackJob] = {}
     for job in jobs:
-        if not force and is_finished(out_dir, job.sequence):
+        if not force and is_finished(out_dir, job.sequence, job.settings):
             result.skipped.append(job.sequence.name)
         else:
             todo[job.sequence.name] = job
@@ -214,5 +228,5 @@ def run_tracking(
     write_failure_log(out_dir / "failures.log", outcome)
     result.ran = sorted(outcome.results)
     result.failures = outcome.failures
-    result.summary = summarise(out_dir, [j.sequence for j in jobs], meta)
+    result.summary = summarise(out_dir, jobs, meta)
     return result
