@@ -158,3 +158,4 @@ def test_external_results_go_through_the_runner(tmp_path, bench):
     (ext / "seq2.txt").write_text("1,2,3,4\n")
     assert track.main([*argv, "track.force=true"]) == 1
     assert "1 lines but the sequence has 10 frames" in (out / "failures.log").read_text()
+    assert not (out / "seq2.txt").exists()  # the earlier import is not left to be scored as if current

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from collections import Counter
 from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
@@ -71,9 +72,14 @@ def run(cfg: DictConfig) -> TrackOutcome:
             "deterministic": probe.deterministic}
     outcome = run_tracking(jobs, out_dir, meta, int(stage.n_jobs), stage.get("torch_threads"), bool(stage.force),
                            bool(stage.isolate))
+    summary = outcome.summary
+    fps = ", ".join(f"{key} {summary[key]:.1f}" for key in ("fps_tracker", "fps_total") if summary[key] is not None)
     print(f"tae track: {len(outcome.ran)} run, {len(outcome.skipped)} already finished, "
-          f"{len(outcome.failures)} failed -> {out_dir}; fps tracker {outcome.summary['fps_tracker']}, "
-          f"with enhancer {outcome.summary['fps_total']}")
+          f"{len(outcome.failures)} failed -> {out_dir}" + (f"; {fps}" if fps else ""))
+    conventions = Counter(r["first_frame"] for r in summary["reports"].values() if "first_frame" in r)
+    if conventions:
+        print("tae track: first-frame convention of the imported files: "
+              + ", ".join(f"{name} x{count}" for name, count in sorted(conventions.items())))
     raise_failures(outcome.failures, out_dir / "failures.log")
     return outcome
 

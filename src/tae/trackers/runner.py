@@ -222,6 +222,8 @@ def run_tracking(
         if not force and is_finished(out_dir, job.sequence, job.settings):
             result.skipped.append(job.sequence.name)
         else:
+            # a stale result (other settings, forced, truncated) must not outlive a failed rerun
+            result_file(out_dir, job.sequence.name).unlink(missing_ok=True)
             todo[job.sequence.name] = job
     outcome = run_jobs(track_sequence, todo, n_jobs, threads, desc=f"track {meta.get('tracker', '')}",
                        frames_of=lambda frames: frames, isolate=isolate)
