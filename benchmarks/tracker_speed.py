@@ -9,7 +9,8 @@ benchmark. The enhancer is ``gamma`` or ``zero_dce_pp`` where registered (first 
 output, is what is measured). Speed = frames / summed ``init``+``update`` seconds over the
 first ``--frames`` frames of ``--sequences`` test sequences (frame decoding excluded), from the
 runner's own ``summary.json``; scaling = frames / wall seconds of a whole run with ``n_jobs``
-1 and 2 (decoding included, one torch/OpenCV thread per process).
+1 and 2 (decoding included, one torch/OpenCV thread per process), also net of the worker
+start-up (the same run on 2-frame sequences).
 """
 
 from __future__ import annotations
@@ -57,7 +58,7 @@ def _cut(seq: Sequence, frames: int) -> Sequence:
     return Sequence(seq.name, seq.frames[:n], seq.gt[:n], frame_size=seq.frame_size)
 
 
-def _run(sequences: list[Sequence], tracker: str, enhancer: str | None, n_jobs: int) -> tuple[dict, float]:
+def _run(sequences: list[Sequence], tracker: str, enhancer: str | None, n_jobs: int) -> tuple[dict, float, list[str]]:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
         jobs = [TrackJob(s, out, partial(make_tracker, tracker), partial(load_enhancer, enhancer) if enhancer else None,
@@ -65,9 +66,7 @@ def _run(sequences: list[Sequence], tracker: str, enhancer: str | None, n_jobs: 
         start = time.perf_counter()
         outcome = run_tracking(jobs, out, {"tracker": tracker}, n_jobs=n_jobs, threads=1)
         wall = time.perf_counter() - start
-        if outcome.failures:
-            raise RuntimeError(f"{tracker}: failed sequences {sorted(outcome.failures)}")
-        return outcome.summary, wall
+        return outcome.summary, wall, sorted(outcome.failures)
 
 
 def main() -> None:
@@ -77,7 +76,7 @@ def main() -> None:
     parser.add_argument("--sequences", type=int, default=4)
     parser.add_argument("--frames", type=int, default=60)
     parser.add_argument("--trackers", default=",".join(ALGORITHMS))
-    parser.add_argument("--scaling-tracker", default="kcf")
+    parser.add_argument("--scaling-tracker", default="csrt", help="a slow tracker, so worker start-up does not dominate")
     args = parser.parse_args()
     if not args.index.is_file():
         raise SystemExit(f"{args.index}: no prepared benchmark; run `tae prepare dataset=synth` or pass --index")
@@ -89,14 +88,22 @@ def main() -> None:
           f"enhancer {enhancer}; torch {torch.__version__}, 1 thread")
     print(f"{'tracker':<11} {'fps none':>9} {'fps tracker':>12} {'fps +' + enhancer:>16}")
     for name in args.trackers.split(","):
-        plain, _ = _run(sequences, name, None, 1)
-        enhanced, _ = _run(sequences, name, enhancer, 1)
-        print(f"{name:<11} {plain['fps_tracker']:>9.1f} {enhanced['fps_tracker']:>12.1f} {enhanced['fps_total']:>16.1f}")
+        plain, _, failed = _run(sequences, name, None, 1)
+        enhanced, _, failed_enhanced = _run(sequences, name, enhancer, 1)
+        if plain["fps_tracker"] is None or enhanced["fps_total"] is None:
+            print(f"{name:<11} every sequence failed (see the runner's failures.log)")
+            continue
+        note = f"   failed: {', '.join(sorted(set(failed) | set(failed_enhanced)))}" if failed or failed_enhanced else ""
+        print(f"{name:<11} {plain['fps_tracker']:>9.1f} {enhanced['fps_tracker']:>12.1f} {enhanced['fps_total']:>16.1f}{note}")
     frames = sum(len(s) for s in sequences)
-    print(f"\nscaling ({args.scaling_tracker}, none, {frames} frames, wall clock incl. decoding and worker start):")
+    stubs = [_cut(s, 2) for s in sequences]
+    print(f"\nscaling ({args.scaling_tracker}, none, {frames} frames; wall clock incl. decoding; start-up = the same "
+          "run on 2-frame sequences):")
     for n_jobs in (1, 2):
-        _, wall = _run(sequences, args.scaling_tracker, None, n_jobs)
-        print(f"  n_jobs={n_jobs}: {frames / wall:8.1f} frames/s ({wall:.2f} s)")
+        _, wall, _ = _run(sequences, args.scaling_tracker, None, n_jobs)
+        _, startup, _ = _run(stubs, args.scaling_tracker, None, n_jobs)
+        print(f"  n_jobs={n_jobs}: {frames / wall:8.1f} frames/s ({wall:.2f} s; start-up {startup:.2f} s; "
+              f"{frames / max(wall - startup, 1e-9):.1f} frames/s without it)")
 
 
 if __name__ == "__main__":
