@@ -18,9 +18,12 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from multiprocessing import get_context
+from pathlib import Path
 from typing import Any
 
 from tqdm import tqdm
+
+from tae.data import write_lines_atomic
 
 
 def default_threads(n_jobs: int) -> int:
@@ -127,3 +130,15 @@ def run_jobs(
         return outcome
     finally:
         bar.close()
+
+
+def write_failure_log(path: Path, outcome: JobOutcome) -> None:
+    """Tracebacks of this run's failed items, or no file at all when none failed."""
+    if not outcome.failures:
+        path.unlink(missing_ok=True)
+        return
+    stamp = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+    lines = [f"# {len(outcome.failures)} failed ({stamp})"]
+    for name, trace in sorted(outcome.failures.items()):
+        lines += [f"== {name}", trace.rstrip()]
+    write_lines_atomic(path, lines)

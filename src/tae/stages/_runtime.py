@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+from collections.abc import Callable
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -61,3 +63,14 @@ def raise_failures(failures: dict[str, Any], log: Path) -> None:
     if failures:
         names = ", ".join(sorted(failures))
         raise SequencesFailed(f"{len(failures)} sequence(s) failed: {names} (tracebacks in {log})")
+
+
+def failing_stage_main(run: Callable[[DictConfig], Any], argv: list[str], prog: str) -> int:
+    """``stage_main`` that turns ``SequencesFailed`` into a message and exit status 1."""
+    from tae.stages.config import stage_main
+
+    try:
+        return stage_main(run, argv, prog)
+    except SequencesFailed as err:
+        print(f"tae {prog}: {err}", file=sys.stderr)
+        return 1

@@ -2,24 +2,20 @@
 
 from __future__ import annotations
 
-import sys
-
 from omegaconf import DictConfig
 
 from tae.enhancers.offline import EnhanceJob, claim_root, enhance_sequence, is_enhanced
-from tae.jobs import run_jobs
+from tae.jobs import run_jobs, write_failure_log
 from tae.stages._runtime import (
-    SequencesFailed,
     enhanced_root,
     enhancer_label,
     enhancer_settings,
     factory,
+    failing_stage_main,
     load_benchmark,
     raise_failures,
     split_sequences,
 )
-from tae.stages.config import stage_main
-from tae.trackers.runner import write_failure_log
 
 
 def run(cfg: DictConfig) -> dict[str, int]:
@@ -42,8 +38,4 @@ def run(cfg: DictConfig) -> dict[str, int]:
 
 
 def main(argv: list[str]) -> int:
-    try:
-        return stage_main(run, argv, "enhance")
-    except SequencesFailed as err:
-        print(f"tae enhance: {err}", file=sys.stderr)
-        return 1
+    return failing_stage_main(run, argv, "enhance")

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import sys
 from collections import Counter
 from pathlib import Path
 
@@ -11,16 +10,15 @@ from omegaconf import DictConfig, OmegaConf
 from tae.enhancers.offline import enhanced_sequence, read_manifest, read_seconds, time_file
 from tae.enhancers.online import is_identity
 from tae.stages._runtime import (
-    SequencesFailed,
     enhanced_root,
     enhancer_label,
     enhancer_settings,
     factory,
+    failing_stage_main,
     load_benchmark,
     raise_failures,
     split_sequences,
 )
-from tae.stages.config import stage_main
 from tae.trackers.runner import TrackJob, TrackOutcome, run_tracking
 
 MODES = ("offline", "online")
@@ -85,8 +83,4 @@ def run(cfg: DictConfig) -> TrackOutcome:
 
 
 def main(argv: list[str]) -> int:
-    try:
-        return stage_main(run, argv, "track")
-    except SequencesFailed as err:
-        print(f"tae track: {err}", file=sys.stderr)
-        return 1
+    return failing_stage_main(run, argv, "track")

@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from tae.data import Sequence, write_json_atomic, write_lines_atomic
-from tae.jobs import JobOutcome, run_jobs
+from tae.jobs import run_jobs, write_failure_log
 from tae.trackers.base import Hook, Tracker
 
 if TYPE_CHECKING:  # torch is imported only where an enhancer runs: OpenCV-only workers start fast
@@ -191,18 +191,6 @@ class TrackOutcome:
     skipped: list[str] = field(default_factory=list)
     failures: dict[str, str] = field(default_factory=dict)
     summary: dict[str, Any] = field(default_factory=dict)
-
-
-def write_failure_log(path: Path, outcome: JobOutcome) -> None:
-    """Tracebacks of this run's failed items, or no file at all when none failed."""
-    if not outcome.failures:
-        path.unlink(missing_ok=True)
-        return
-    stamp = time.strftime("%Y-%m-%dT%H:%M:%S%z")
-    lines = [f"# {len(outcome.failures)} failed ({stamp})"]
-    for name, trace in sorted(outcome.failures.items()):
-        lines += [f"== {name}", trace.rstrip()]
-    write_lines_atomic(path, lines)
 
 
 def run_tracking(
