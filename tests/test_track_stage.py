@@ -135,6 +135,10 @@ def test_offline_and_online_enhancement_give_the_same_boxes(tmp_path, bench):
 def test_offline_mode_without_enhanced_frames_says_what_to_run(tmp_path, bench):
     with pytest.raises(ValueError, match="run `tae enhance` first|timing file missing"):
         track.run(compose(_argv(tmp_path, "tracker=kcf", "enhancer.name=test_sqrt")))
+    if not torch.cuda.is_available():
+        with pytest.raises(ValueError, match="sees no CUDA device"):
+            track.run(compose(_argv(tmp_path, "tracker=kcf", "enhancer.name=test_sqrt", "track.mode=online",
+                                    "track.device=cuda")))
 
 
 def test_external_results_go_through_the_runner(tmp_path, bench):

@@ -53,6 +53,15 @@ def enhancer_settings(cfg: DictConfig, stage: DictConfig) -> dict[str, Any]:
     return settings
 
 
+def check_device(device: str) -> None:
+    """Fail before any worker starts when a CUDA device is asked for and there is none."""
+    if device.startswith("cuda"):
+        import torch
+
+        if not torch.cuda.is_available():
+            raise ValueError(f"device={device!r} but torch {torch.__version__} sees no CUDA device; use device=cpu")
+
+
 def enhanced_root(cfg: DictConfig, benchmark: Benchmark, label: str) -> Path:
     """``${paths.data}/enhanced/<benchmark>/<enhancer>``."""
     return Path(cfg.paths.data) / "enhanced" / benchmark.name / label

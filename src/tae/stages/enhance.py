@@ -7,6 +7,7 @@ from omegaconf import DictConfig
 from tae.enhancers.offline import EnhanceJob, claim_root, enhance_sequence, is_enhanced
 from tae.jobs import run_jobs, write_failure_log
 from tae.stages._runtime import (
+    check_device,
     enhanced_root,
     enhancer_label,
     enhancer_settings,
@@ -23,6 +24,7 @@ def run(cfg: DictConfig) -> dict[str, int]:
     stage = cfg.enhance
     benchmark = load_benchmark(cfg)
     root = enhanced_root(cfg, benchmark, enhancer_label(cfg, stage))
+    check_device(str(stage.device))
     make_enhancer = factory(cfg.enhancer)
     claim_root(root, enhancer_settings(cfg, stage), bool(stage.force))
     jobs = {

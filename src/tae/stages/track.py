@@ -10,6 +10,7 @@ from omegaconf import DictConfig, OmegaConf
 from tae.enhancers.offline import enhanced_sequence, read_manifest, read_seconds, time_file
 from tae.enhancers.online import is_identity
 from tae.stages._runtime import (
+    check_device,
     enhanced_root,
     enhancer_label,
     enhancer_settings,
@@ -45,8 +46,10 @@ def run(cfg: DictConfig) -> TrackOutcome:
     enhance_at = str(stage.enhance_at)
     if enhance_at == "auto":
         enhance_at = "crops" if "crops" in probe.enhancer_hooks else "frame"
-    if mode == "online" and enhance_at not in probe.enhancer_hooks:
-        raise ValueError(f"tracker {probe.name!r} has no {enhance_at!r} hook (offers: {', '.join(probe.enhancer_hooks)})")
+    if mode == "online":
+        if enhance_at not in probe.enhancer_hooks:
+            raise ValueError(f"tracker {probe.name!r} has no {enhance_at!r} hook (offers: {', '.join(probe.enhancer_hooks)})")
+        check_device(str(stage.device))
     out_dir = Path(cfg.paths.results) / benchmark.name / probe.label / label
     root = enhanced_root(cfg, benchmark, label)
     settings = {"tracker": OmegaConf.to_container(cfg.tracker, resolve=True), "mode": mode}
