@@ -38,14 +38,15 @@ def bench(tmp_path):
 def _argv(tmp_path: Path, *extra: str, results: str = "results") -> list[str]:
     """Overrides for a run in this process (``isolate=false``); pool tests set ``isolate=true``."""
     return ["++dataset.name=tiny", f"paths.prepared={tmp_path / 'prepared'}", f"paths.data={tmp_path / 'data'}",
-            f"paths.results={tmp_path / results}", "track.isolate=false", "enhance.isolate=false", *extra]
+            f"paths.results={tmp_path / results}", "track.isolate=false", "enhance.isolate=false",
+            "track.mlflow=false", *extra]
 
 
 def _texts(folder: Path) -> dict[str, str]:
     return {p.name: p.read_text() for p in sorted(folder.glob("seq*.txt")) if not p.name.endswith("_time.txt")}
 
 
-def test_track_writes_scorable_results_and_resumes_after_a_kill(tmp_path, bench):
+def test_track_writes_scorable_results_and_resumes_after_a_kill(tmp_path, bench, monkeypatch):
     outcome = track.run(compose(_argv(tmp_path, "tracker=kcf")))
     out = tmp_path / "results" / "tiny" / "kcf" / "none"
     assert outcome.out_dir == out and outcome.ran == ["seq0", "seq1", "seq2"] and not outcome.failures
@@ -67,8 +68,16 @@ def test_track_writes_scorable_results_and_resumes_after_a_kill(tmp_path, bench)
     resumed = track.run(compose(_argv(tmp_path, "tracker=kcf")))
     assert resumed.ran == ["seq1", "seq2"] and resumed.skipped == ["seq0"]
     assert _texts(out) == first
-    forced = track.run(compose(_argv(tmp_path, "tracker=kcf", "track.force=true")))
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path / 'mlflow.db'}")
+    monkeypatch.chdir(tmp_path)  # the experiment's artifacts go under ./mlruns
+    forced = track.run(compose(_argv(tmp_path, "tracker=kcf", "track.force=true", "track.mlflow=true")))
     assert forced.ran == ["seq0", "seq1", "seq2"] and _texts(out) == first
+    import mlflow
+
+    (logged,) = mlflow.search_runs(search_all_experiments=True, output_format="list")
+    assert logged.data.metrics["track/tiny/kcf/none/fps_tracker"] == pytest.approx(
+        json.loads((out / "summary.json").read_text())["fps_tracker"])
+    assert logged.data.tags["tracker"] == "kcf" and logged.data.tags["stage"] == "track"
     changed = track.run(compose(_argv(tmp_path, "tracker=kcf", "tracker.api=new")))  # other settings: redone
     assert changed.ran == ["seq0", "seq1", "seq2"] and not changed.skipped
 

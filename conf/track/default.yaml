@@ -10,3 +10,4 @@ device: cpu            # where an online enhancer runs (cpu, cuda, cuda:1)
 channel_order: rgb     # what the enhancer sees: rgb | bgr (reproduces harnesses that fed BGR)
 force: false           # redo finished sequences
 label: null            # enhancer folder name (default: enhancer.name)
+mlflow: true           # log fps metrics (track/<benchmark>/<tracker>/<enhancer>/...) and summary.json to MLflow

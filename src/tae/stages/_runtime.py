@@ -83,3 +83,20 @@ def failing_stage_main(run: Callable[[DictConfig], Any], argv: list[str], prog: 
     except SequencesFailed as err:
         print(f"tae {prog}: {err}", file=sys.stderr)
         return 1
+
+
+def log_to_mlflow(stage: str, tags: dict[str, str], params: dict[str, Any], metrics: dict[str, float | None],
+                  artifact: Path | None = None) -> None:
+    """One MLflow run for a stage invocation: tags, flat params, finite metrics, an artifact."""
+    import mlflow
+
+    from tae.tracking import ensure_experiment, run_tags, tracking_uri
+
+    uri = tracking_uri()
+    mlflow.set_tracking_uri(uri)
+    with mlflow.start_run(experiment_id=ensure_experiment(uri=uri), run_name=f"{stage}/" + "/".join(tags.values()),
+                          tags=run_tags(stage=stage, **tags)):
+        mlflow.log_params({k: str(v)[:500] for k, v in params.items()})
+        mlflow.log_metrics({k: float(v) for k, v in metrics.items() if v is not None})
+        if artifact is not None and artifact.is_file():
+            mlflow.log_artifact(str(artifact))

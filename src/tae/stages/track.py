@@ -17,6 +17,7 @@ from tae.stages._runtime import (
     factory,
     failing_stage_main,
     load_benchmark,
+    log_to_mlflow,
     raise_failures,
     split_sequences,
 )
@@ -81,6 +82,13 @@ def run(cfg: DictConfig) -> TrackOutcome:
     if conventions:
         print("tae track: first-frame convention of the imported files: "
               + ", ".join(f"{name} x{count}" for name, count in sorted(conventions.items())))
+    if stage.mlflow:
+        prefix = f"track/{benchmark.name}/{probe.label}/{label}"
+        log_to_mlflow("track", {"benchmark": benchmark.name, "tracker": probe.label, "enhancer": label},
+                      {**meta, "settings": settings},
+                      {f"{prefix}/fps_tracker": summary["fps_tracker"], f"{prefix}/fps_total": summary["fps_total"],
+                       f"{prefix}/frames": summary["frames"], f"{prefix}/failed": len(outcome.failures)},
+                      out_dir / "summary.json")
     raise_failures(outcome.failures, out_dir / "failures.log")
     return outcome
 
