@@ -1,0 +1,102 @@
+"""Shared pieces of the ``enhance`` and ``track`` stages: benchmark, factories, labels, failures."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig, OmegaConf
+
+from tae.data import Benchmark, Sequence, load_index
+
+
+class SequencesFailed(RuntimeError):
+    """Some sequences failed (the others finished); the stage exits non-zero naming them."""
+
+
+def load_benchmark(cfg: DictConfig) -> Benchmark:
+    """The prepared benchmark ``${paths.prepared}/${dataset.name}/index.json``."""
+    return load_index(Path(cfg.paths.prepared) / str(cfg.dataset.name) / "index.json")
+
+
+def split_sequences(benchmark: Benchmark, split: str | None, only: list[str] | None) -> list[Sequence]:
+    """The sequences of ``split``, optionally restricted to the names in ``only``."""
+    sequences = benchmark.split(split)
+    if only:
+        unknown = sorted(set(only) - {s.name for s in sequences})
+        if unknown:
+            raise KeyError(f"sequences not in split {split!r} of {benchmark.name}: {', '.join(unknown)}")
+        sequences = [s for s in sequences if s.name in set(only)]
+    return sequences
+
+
+def factory(node: DictConfig) -> partial:
+    """A picklable zero-argument builder for a ``_target_`` config node (runs in each worker)."""
+    from hydra.utils import instantiate
+
+    return partial(instantiate, OmegaConf.to_container(node, resolve=True))
+
+
+def enhancer_label(cfg: DictConfig, stage: DictConfig) -> str:
+    """The enhancer's folder name: the stage's ``label`` if set, else ``enhancer.name``."""
+    return str(stage.get("label") or cfg.enhancer.name)
+
+
+def enhancer_settings(cfg: DictConfig, stage: DictConfig) -> dict[str, Any]:
+    """What an enhanced frame depends on: the enhancer config and the conversion settings."""
+    settings = {"enhancer": OmegaConf.to_container(cfg.enhancer, resolve=True), "channel_order": stage.channel_order}
+    if "batch_size" in stage:
+        settings["batch_size"] = int(stage.batch_size)
+    return settings
+
+
+def check_device(device: str) -> None:
+    """Fail before any worker starts when a CUDA device is asked for and there is none."""
+    if device.startswith("cuda"):
+        import torch
+
+        if not torch.cuda.is_available():
+            raise ValueError(f"device={device!r} but torch {torch.__version__} sees no CUDA device; use device=cpu")
+
+
+def enhanced_root(cfg: DictConfig, benchmark: Benchmark, label: str) -> Path:
+    """``${paths.data}/enhanced/<benchmark>/<enhancer>``."""
+    return Path(cfg.paths.data) / "enhanced" / benchmark.name / label
+
+
+def raise_failures(failures: dict[str, Any], log: Path) -> None:
+    """Raise ``SequencesFailed`` naming the failed sequences and the log with their tracebacks."""
+    if failures:
+        names = ", ".join(sorted(failures))
+        raise SequencesFailed(f"{len(failures)} sequence(s) failed: {names} (tracebacks in {log})")
+
+
+def failing_stage_main(run: Callable[[DictConfig], Any], argv: list[str], prog: str) -> int:
+    """``stage_main`` that turns ``SequencesFailed`` into a message and exit status 1."""
+    from tae.stages.config import stage_main
+
+    try:
+        return stage_main(run, argv, prog)
+    except SequencesFailed as err:
+        print(f"tae {prog}: {err}", file=sys.stderr)
+        return 1
+
+
+def log_to_mlflow(stage: str, tags: dict[str, str], params: dict[str, Any], metrics: dict[str, float | None],
+                  artifact: Path | None = None) -> None:
+    """One MLflow run for a stage invocation: tags, flat params, finite metrics, an artifact."""
+    import mlflow
+
+    from tae.tracking import ensure_experiment, run_tags, tracking_uri
+
+    uri = tracking_uri()
+    mlflow.set_tracking_uri(uri)
+    with mlflow.start_run(experiment_id=ensure_experiment(uri=uri), run_name=f"{stage}/" + "/".join(tags.values()),
+                          tags=run_tags(stage=stage, **tags)):
+        mlflow.log_params({k: str(v)[:500] for k, v in params.items()})
+        mlflow.log_metrics({k: float(v) for k, v in metrics.items() if v is not None})
+        if artifact is not None and artifact.is_file():
+            mlflow.log_artifact(str(artifact))

@@ -1,0 +1,43 @@
+"""Enhance every frame of a split once with one enhancer (lossless PNG, resumable, parallel)."""
+
+from __future__ import annotations
+
+from omegaconf import DictConfig
+
+from tae.enhancers.offline import EnhanceJob, claim_root, enhance_sequence, is_enhanced
+from tae.jobs import run_jobs, write_failure_log
+from tae.stages._runtime import (
+    check_device,
+    enhanced_root,
+    enhancer_label,
+    enhancer_settings,
+    factory,
+    failing_stage_main,
+    load_benchmark,
+    raise_failures,
+    split_sequences,
+)
+
+
+def run(cfg: DictConfig) -> dict[str, int]:
+    """Write ``${paths.data}/enhanced/<benchmark>/<enhancer>/<seq>/*.png`` + ``<seq>_time.txt``."""
+    stage = cfg.enhance
+    benchmark = load_benchmark(cfg)
+    root = enhanced_root(cfg, benchmark, enhancer_label(cfg, stage))
+    check_device(str(stage.device))
+    make_enhancer = factory(cfg.enhancer)
+    claim_root(root, enhancer_settings(cfg, stage), bool(stage.force))
+    jobs = {
+        seq.name: EnhanceJob(seq, root, make_enhancer, str(stage.device), stage.channel_order, int(stage.batch_size))
+        for seq in split_sequences(benchmark, stage.split, stage.get("sequences"))
+        if stage.force or not is_enhanced(root, seq)
+    }
+    outcome = run_jobs(enhance_sequence, jobs, int(stage.n_jobs), stage.get("torch_threads"),
+                       desc=f"enhance {root.name}", frames_of=lambda frames: frames, isolate=bool(stage.isolate))
+    write_failure_log(root / "failures.log", outcome)
+    raise_failures(outcome.failures, root / "failures.log")
+    return outcome.results
+
+
+def main(argv: list[str]) -> int:
+    return failing_stage_main(run, argv, "enhance")
