@@ -13,6 +13,7 @@ defaults:
   - evaluation: default
   - report: default
   - pipeline: default
+  - budget: cpu
   - launcher: basic
   - experiment: null
   - optional local: default

@@ -1,5 +1,6 @@
 # @package _global_
-# A CPU budget of a few minutes (the embedded pipeline): small crops, few samples and epochs.
+# The embedded pipeline's CPU budget (a few minutes on 2 cores): small crops, few samples and epochs.
+# `budget=paper` restores the paper's settings.
 train:
   epochs: 4
   batch_size: 8

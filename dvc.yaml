@@ -1,0 +1,150 @@
+# The study as one DAG. The root runs the embedded default (NightSynth, CPU); each paper pipeline
+# pipelines/<name>/dvc.yaml is this same file (a symlink) run with its own params.yaml, so every
+# experiment has one definition. Paths are relative to the dvc.yaml being run; ${paths.code} is
+# the repository root seen from there. Edit conf/, then `tae compose` (or `dvc exp run`).
+stages:
+  prepare:
+    matrix:
+      benchmark: ${pipeline.benchmarks}
+    cmd: tae prepare --params params.yaml dataset=${item.benchmark}
+    deps:
+      - ${paths.code}/src/tae/data
+    params:
+      - datasets.${item.benchmark}
+    outs:
+      - ${paths.prepared}/${item.benchmark}
+
+  train:
+    matrix:
+      model: ${pipeline.models}
+    cmd: >-
+      tae train --params params.yaml dataset=${pipeline.train_benchmark} model=${item.model}
+      train.run_name=${item.model} train.out_dir=${paths.models}/${item.model}
+      train.metrics_file=${paths.metrics}/train/${item.model}.json
+    deps:
+      - ${paths.prepared}/${pipeline.train_benchmark}
+      - ${paths.code}/src/tae/models
+      - ${paths.code}/src/tae/training
+      - ${paths.code}/src/tae/enhancers/tae.py
+    params:
+      - models.${item.model}
+      - train
+      - trainer
+      - seed
+    outs:
+      - ${paths.models}/${item.model}
+    metrics:
+      - ${paths.metrics}/train/${item.model}.json:
+          cache: false
+
+  train_enhancer:
+    matrix:
+      enhancer: ${pipeline.trained_enhancers}
+    cmd: >-
+      tae train-enhancer --params params.yaml dataset=${pipeline.train_benchmark} enhancer=${item.enhancer}
+      train.run_name=${item.enhancer} train.out_dir=${paths.models}/${item.enhancer}
+      train.metrics_file=${paths.metrics}/train/${item.enhancer}.json
+    deps:
+      - ${paths.prepared}/${pipeline.train_benchmark}
+      - ${paths.code}/src/tae/training
+      - ${paths.code}/src/tae/enhancers
+    params:
+      - train
+      - train_enhancer
+      - trainer
+      - seed
+    outs:
+      - ${paths.models}/${item.enhancer}
+    metrics:
+      - ${paths.metrics}/train/${item.enhancer}.json:
+          cache: false
+
+  enhance:
+    matrix:
+      benchmark: ${pipeline.benchmarks}
+      enhancer: ${pipeline.enhancers}
+    cmd: >-
+      tae enhance --params params.yaml dataset=${item.benchmark} enhancer=${item.enhancer}
+      enhance.label=${item.enhancer}
+    deps:
+      - ${paths.prepared}/${item.benchmark}
+      - ${paths.models}
+      - ${paths.code}/src/tae/enhancers
+    params:
+      - enhancers.${item.enhancer}
+      - enhance
+    outs:
+      - ${paths.data}/enhanced/${item.benchmark}/${item.enhancer}
+
+  track_baseline:
+    matrix:
+      benchmark: ${pipeline.benchmarks}
+      tracker: ${pipeline.trackers}
+    cmd: >-
+      tae track --params params.yaml dataset=${item.benchmark} tracker=${item.tracker}
+      enhancer=${pipeline.baseline_enhancer}
+    deps:
+      - ${paths.prepared}/${item.benchmark}
+      - ${paths.code}/src/tae/trackers
+    params:
+      - trackers.${item.tracker}
+      - track
+    outs:
+      - ${paths.results}/${item.benchmark}/${item.tracker}/${pipeline.baseline_enhancer}
+
+  track:
+    matrix:
+      benchmark: ${pipeline.benchmarks}
+      tracker: ${pipeline.trackers}
+      enhancer: ${pipeline.enhancers}
+    cmd: >-
+      tae track --params params.yaml dataset=${item.benchmark} tracker=${item.tracker}
+      enhancer=${item.enhancer} track.label=${item.enhancer}
+    deps:
+      - ${paths.prepared}/${item.benchmark}
+      - ${paths.data}/enhanced/${item.benchmark}/${item.enhancer}
+      - ${paths.code}/src/tae/trackers
+    params:
+      - trackers.${item.tracker}
+      - enhancers.${item.enhancer}
+      - track
+    outs:
+      - ${paths.results}/${item.benchmark}/${item.tracker}/${item.enhancer}
+
+  evaluate:
+    cmd: tae evaluate --params params.yaml
+    deps:
+      - ${paths.prepared}
+      - ${paths.results}
+      - ${paths.code}/src/tae/evaluation
+      - ${paths.code}/src/tae/reporting/grid.py
+    params:
+      - evaluation
+      - pipeline
+    outs:
+      - ${paths.metrics}/ope
+    metrics:
+      - ${paths.metrics}/ope.json:
+          cache: false
+    plots:
+      - ${paths.plots}:
+          cache: false
+          template: ope_curves
+          x: threshold
+          y: value
+
+  report:
+    cmd: tae report --params params.yaml
+    deps:
+      - ${paths.prepared}
+      - ${paths.results}
+      - ${paths.data}/enhanced
+      - ${paths.metrics}/ope.json
+      - ${paths.code}/src/tae/reporting
+      - ${paths.code}/src/tae/evaluation
+    params:
+      - evaluation
+      - pipeline
+      - report
+    outs:
+      - ${paths.reports}
