@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from tae.data import write_text_atomic
+from tae.data.index import write_text_atomic
 from tae.evaluation.plots import plot_attribute_grid, plot_success_precision
 from tae.reporting.grid import Cell
 from tae.reporting.qualitative import qualitative_strip, tracks_for
