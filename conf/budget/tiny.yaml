@@ -1,0 +1,22 @@
+# @package _global_
+# The smallest run that exercises every stage (CI's `dvc repro` and the pipeline tests): the tiny
+# NightSynth preset and a few training steps. Scores are meaningless at this size.
+defaults:
+  - cpu
+  - _self_
+
+dataset:
+  preset: tiny
+datasets:
+  synth:
+    preset: tiny
+train:
+  epochs: 1
+  batch_size: 4
+  data:
+    crop_size: 64
+    frame_stride: 4
+    samples_per_epoch: 8
+    val_frame_stride: 10
+evaluation:
+  n_bootstrap: 200

@@ -1,0 +1,30 @@
+# @package _global_
+# Table 3: the ablation Baseline / +TA / +TA+MC, each trained from config alone and run in front of one tracker.
+defaults:
+  - /enhancer@models.tae_baseline: tae
+  - /enhancer@models.tae_ta: tae
+  - /enhancer@enhancers.tae_baseline: tae
+  - /enhancer@enhancers.tae_ta: tae
+  - _self_
+
+models:
+  tae_baseline: {target_aware: false, multi_curve: false}
+  tae_ta: {target_aware: true, multi_curve: false}
+enhancers:
+  tae_baseline: {target_aware: false, multi_curve: false, weights: "${paths.models}/tae_baseline/best.ckpt"}
+  tae_ta: {target_aware: true, multi_curve: false, weights: "${paths.models}/tae_ta/best.ckpt"}
+
+pipeline:
+  models: [tae_baseline, tae_ta, tae]
+  trained_enhancers: []
+  enhancers: [tae_baseline, tae_ta, tae]
+  trackers: [csrt]
+
+report:
+  tables:
+    - name: table3
+      layout: enhancer_rows
+      enhancers: [tae_baseline, tae_ta, tae]
+      row_labels: {tae_baseline: Baseline, tae_ta: Baseline+TA, tae: Baseline+TA+MC}
+      metrics: [auc, norm_precision]
+      caption: Ablation of TAE (TA target-aware guidance, MC multi-curve fusion).

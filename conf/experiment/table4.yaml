@@ -1,0 +1,46 @@
+# @package _global_
+# Table 4: sensitivity to λloc (0, 0.5, 1.0, 1.5, 2.0), one TAE trained per value.
+defaults:
+  - /enhancer@models.tae_lloc0_0: tae
+  - /enhancer@models.tae_lloc0_5: tae
+  - /enhancer@models.tae_lloc1_0: tae
+  - /enhancer@models.tae_lloc1_5: tae
+  - /enhancer@models.tae_lloc2_0: tae
+  - /enhancer@enhancers.tae_lloc0_0: tae
+  - /enhancer@enhancers.tae_lloc0_5: tae
+  - /enhancer@enhancers.tae_lloc1_0: tae
+  - /enhancer@enhancers.tae_lloc1_5: tae
+  - /enhancer@enhancers.tae_lloc2_0: tae
+  - _self_
+
+models:
+  tae_lloc0_0: {lambda_loc: 0.0}
+  tae_lloc0_5: {lambda_loc: 0.5}
+  tae_lloc1_0: {lambda_loc: 1.0}
+  tae_lloc1_5: {lambda_loc: 1.5}
+  tae_lloc2_0: {lambda_loc: 2.0}
+enhancers:
+  tae_lloc0_0: {lambda_loc: 0.0, weights: "${paths.models}/tae_lloc0_0/best.ckpt"}
+  tae_lloc0_5: {lambda_loc: 0.5, weights: "${paths.models}/tae_lloc0_5/best.ckpt"}
+  tae_lloc1_0: {lambda_loc: 1.0, weights: "${paths.models}/tae_lloc1_0/best.ckpt"}
+  tae_lloc1_5: {lambda_loc: 1.5, weights: "${paths.models}/tae_lloc1_5/best.ckpt"}
+  tae_lloc2_0: {lambda_loc: 2.0, weights: "${paths.models}/tae_lloc2_0/best.ckpt"}
+
+pipeline:
+  models: [tae_lloc0_0, tae_lloc0_5, tae_lloc1_0, tae_lloc1_5, tae_lloc2_0]
+  trained_enhancers: []
+  enhancers: [tae_lloc0_0, tae_lloc0_5, tae_lloc1_0, tae_lloc1_5, tae_lloc2_0]
+  trackers: [csrt]
+
+report:
+  tables:
+    - name: table4
+      layout: enhancer_rows
+      enhancers: [tae_lloc0_0, tae_lloc0_5, tae_lloc1_0, tae_lloc1_5, tae_lloc2_0]
+      include_baseline: false
+      deltas: false
+      row_header: λloc
+      row_labels: {tae_lloc0_0: '0.0', tae_lloc0_5: '0.5', tae_lloc1_0: '1.0', tae_lloc1_5: '1.5', tae_lloc2_0: '2.0'}
+      caption: Sensitivity of TAE to the localisation loss weight λloc.
+  figures:
+    enhancer: tae_lloc1_0

@@ -1,0 +1,5 @@
+# Hydra overrides this paper pipeline is composed with: `tae compose --pipeline pipelines/table1` writes params.yaml.
+# Add real-data overrides on the command line (see the README, "Reproducing the paper").
+overrides:
+  - experiment=table1
+  - paths.code=../..

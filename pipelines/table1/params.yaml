@@ -1,0 +1,351 @@
+seed: 0
+resume: false
+paths:
+  data: data
+  prepared: data/prepared
+  models: models
+  results: results
+  metrics: metrics
+  reports: reports
+  plots: plots
+  code: ../..
+dataset:
+  name: synth
+  format: nightsynth
+  root: data/synth/default
+  preset: default
+  seed: 0
+  n_jobs: 2
+model:
+  _target_: tae.enhancers.load_enhancer
+  name: tae
+  weights: null
+  target_aware: true
+  multi_curve: true
+  enc_channels:
+  - 16
+  - 32
+  - 48
+  - 64
+  - 64
+  decoder_channels: 32
+  feat_channels: 16
+  mask_hidden: 32
+  alpha_range:
+  - 0.05
+  - 0.95
+  alpha_init: 0.25
+  gamma_eps: 0.001
+  log_k: 10.0
+  sig_k: 10.0
+  sig_center: 0.5
+  gpp_input: 64
+  gpp_bias_init: null
+  lambda_loc: 1.0
+  lambda_exp: 1.0
+  lambda_col: 0.2
+  lambda_tv: 0.1
+  lambda_spa: 0.0
+  exp_patch: 16
+  exp_level: 0.6
+  tv_on: mask
+trainer:
+  accelerator: cpu
+  devices: 1
+  num_nodes: 1
+  strategy: auto
+  precision: 32-true
+  deterministic: true
+  enable_progress_bar: true
+train:
+  benchmark: null
+  index: null
+  split: train
+  run_name: tae
+  out_dir: models/tae
+  metrics_file: metrics/train.json
+  epochs: 4
+  batch_size: 8
+  num_workers: 0
+  seed: 0
+  resume: false
+  grid_samples: 4
+  mlflow:
+    enabled: true
+    experiment: tae
+  data:
+    sample_mode: search_crop
+    crop_size: 128
+    context: 2.2598425196850394
+    scale_jitter: 0.2
+    shift_jitter: 0.25
+    hflip: 0.5
+    frame_stride: 2
+    val_fraction: 0.1
+    val_frame_stride: 4
+    samples_per_epoch: 96
+    cache_frames: 256
+  optim:
+    optimizer: adamw
+    lr: 0.001
+    weight_decay: 0.0001
+    grad_clip: 0.1
+export:
+  checkpoint: models/tae/best.ckpt
+  output: models/tae/tae.onnx
+  height: 288
+  width: 288
+  dynamic: false
+  opset: 17
+  check: true
+  tolerance: 0.0001
+enhancer:
+  _target_: tae.enhancers.load_enhancer
+  name: none
+  weights: null
+tracker:
+  _target_: tae.trackers.make_tracker
+  name: csrt
+  api: legacy
+  seed: 0
+track:
+  mode: offline
+  enhance_at: auto
+  split: test
+  sequences: null
+  n_jobs: 1
+  isolate: true
+  torch_threads: null
+  device: cpu
+  channel_order: rgb
+  force: false
+  label: null
+  mlflow: true
+enhance:
+  split: test
+  sequences: null
+  n_jobs: 1
+  isolate: true
+  torch_threads: null
+  device: cpu
+  channel_order: rgb
+  batch_size: 1
+  force: false
+  label: null
+evaluation:
+  protocol: v4r
+  rules: {}
+  split: test
+  n_bootstrap: 1000
+  seed: 0
+report:
+  labels:
+    none: ''
+    gamma: Gamma
+    he: HE
+    clahe: CLAHE
+    zero_dce_pp: Zero-DCE++
+    ruas: RUAS
+    pairlie: PairLIE
+    sci: SCI
+    ldenhancer: LDEnhancer
+    sct: SCT
+    darklighter: DarkLighter
+    highlightnet: HighlightNet
+    hvi_cidnet: HVI-CIDNet
+    darkir: DarkIR
+    tae: TAE
+  tracker_labels:
+    kcf: KCF
+    csrt: CSRT
+    mosse: MOSSE
+    medianflow: MedianFlow
+    tld: TLD
+    boosting: Boosting
+    mil: MIL
+  tables:
+  - name: table1
+    layout: tracker_pairs
+    enhancer: tae
+    caption: Trackers with and without TAE (AUC, precision, normalized precision;
+      Δ in points).
+  figures:
+    enhancer: tae
+    tracker: null
+    qualitative:
+      sequences: 3
+      frames: 4
+      display_gamma: 0.5
+datasets:
+  synth:
+    name: synth
+    format: nightsynth
+    root: data/prepared/synth/frames
+    preset: default
+    seed: 0
+    n_jobs: 2
+  darksot:
+    name: darksot
+    format: darksot
+    root: data/raw/DarkSOT
+    frames: data_seq/{seq}
+    annotation: anno/{seq}.txt
+    annotation_format: xywh
+    object_id: null
+    first_frame: 0
+    attributes: null
+    attribute_names:
+    - ARC
+    - BC
+    - CR
+    - TFD
+    - FOC
+    - IV
+    - LR
+    - OV
+    - POC
+    - SOB
+    - SV
+    - AV
+    splits: null
+    categories: null
+    category_pattern: null
+    check_published_counts: true
+    sequences: null
+  uavdark135:
+    name: uavdark135
+    format: uavdark135
+    root: data/raw/UAVDark135
+    sequences: null
+models:
+  tae:
+    _target_: tae.enhancers.load_enhancer
+    name: tae
+    weights: null
+    target_aware: true
+    multi_curve: true
+    enc_channels:
+    - 16
+    - 32
+    - 48
+    - 64
+    - 64
+    decoder_channels: 32
+    feat_channels: 16
+    mask_hidden: 32
+    alpha_range:
+    - 0.05
+    - 0.95
+    alpha_init: 0.25
+    gamma_eps: 0.001
+    log_k: 10.0
+    sig_k: 10.0
+    sig_center: 0.5
+    gpp_input: 64
+    gpp_bias_init: null
+    lambda_loc: 1.0
+    lambda_exp: 1.0
+    lambda_col: 0.2
+    lambda_tv: 0.1
+    lambda_spa: 0.0
+    exp_patch: 16
+    exp_level: 0.6
+    tv_on: mask
+enhancers:
+  none:
+    _target_: tae.enhancers.load_enhancer
+    name: none
+    weights: null
+  gamma:
+    _target_: tae.enhancers.load_enhancer
+    name: gamma
+    weights: null
+    gamma: 0.5
+  clahe:
+    _target_: tae.enhancers.load_enhancer
+    name: clahe
+    weights: null
+    clip_limit: 2.0
+    tile_grid: 8
+    space: lab
+  zero_dce_pp:
+    _target_: tae.enhancers.load_enhancer
+    name: zero_dce_pp
+    weights: models/zero_dce_pp/best.ckpt
+    scale_factor: 12
+    train_scale_factor: 1
+  tae:
+    _target_: tae.enhancers.load_enhancer
+    name: tae
+    weights: models/tae/best.ckpt
+    target_aware: true
+    multi_curve: true
+    enc_channels:
+    - 16
+    - 32
+    - 48
+    - 64
+    - 64
+    decoder_channels: 32
+    feat_channels: 16
+    mask_hidden: 32
+    alpha_range:
+    - 0.05
+    - 0.95
+    alpha_init: 0.25
+    gamma_eps: 0.001
+    log_k: 10.0
+    sig_k: 10.0
+    sig_center: 0.5
+    gpp_input: 64
+    gpp_bias_init: null
+    lambda_loc: 1.0
+    lambda_exp: 1.0
+    lambda_col: 0.2
+    lambda_tv: 0.1
+    lambda_spa: 0.0
+    exp_patch: 16
+    exp_level: 0.6
+    tv_on: mask
+trackers:
+  kcf:
+    _target_: tae.trackers.make_tracker
+    name: kcf
+    api: legacy
+    seed: 0
+  csrt:
+    _target_: tae.trackers.make_tracker
+    name: csrt
+    api: legacy
+    seed: 0
+  mosse:
+    _target_: tae.trackers.make_tracker
+    name: mosse
+    api: legacy
+    seed: 0
+  medianflow:
+    _target_: tae.trackers.make_tracker
+    name: medianflow
+    api: legacy
+    seed: 0
+  mil:
+    _target_: tae.trackers.make_tracker
+    name: mil
+    api: legacy
+    seed: 0
+pipeline:
+  benchmarks:
+  - synth
+  train_benchmark: synth
+  models:
+  - tae
+  trained_enhancers: []
+  enhancers:
+  - tae
+  baseline_enhancer: none
+  trackers:
+  - kcf
+  - csrt
+  - mosse
+  - medianflow
+  - mil
