@@ -39,7 +39,7 @@ def _argv(tmp_path: Path, *extra: str, results: str = "results") -> list[str]:
     """Overrides for a run in this process (``isolate=false``); pool tests set ``isolate=true``."""
     return ["++dataset.name=tiny", f"paths.prepared={tmp_path / 'prepared'}", f"paths.data={tmp_path / 'data'}",
             f"paths.results={tmp_path / results}", "track.isolate=false", "enhance.isolate=false",
-            "track.mlflow=false", *extra]
+            "track.mlflow=false", "enhance.mlflow=false", *extra]
 
 
 def _texts(folder: Path) -> dict[str, str]:

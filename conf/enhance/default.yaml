@@ -9,3 +9,4 @@ channel_order: rgb
 batch_size: 1          # frames per forward pass (1 keeps offline == online bit-exact for any net)
 force: false
 label: null
+mlflow: true           # log enhance/<benchmark>/<enhancer>/{fps,frames,failed} to MLflow

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from omegaconf import DictConfig
 
-from tae.enhancers.offline import EnhanceJob, claim_root, enhance_sequence, is_enhanced
+from tae.enhancers.offline import EnhanceJob, claim_root, enhance_sequence, is_enhanced, read_seconds, time_file
 from tae.jobs import run_jobs, write_failure_log
 from tae.stages._runtime import (
     check_device,
@@ -14,6 +14,7 @@ from tae.stages._runtime import (
     factory,
     failing_stage_main,
     load_benchmark,
+    log_to_mlflow,
     raise_failures,
     split_sequences,
 )
@@ -22,19 +23,32 @@ from tae.stages._runtime import (
 def run(cfg: DictConfig) -> dict[str, int]:
     """Write ``${paths.data}/enhanced/<benchmark>/<enhancer>/<seq>/*.png`` + ``<seq>_time.txt``."""
     stage = cfg.enhance
+    if cfg.enhancer.name == "none":
+        print("tae enhance: enhancer none leaves frames as they are; `tae track` reads the originals")
+        return {}
     benchmark = load_benchmark(cfg)
     root = enhanced_root(cfg, benchmark, enhancer_label(cfg, stage))
     check_device(str(stage.device))
     make_enhancer = factory(cfg.enhancer)
     claim_root(root, enhancer_settings(cfg, stage), bool(stage.force))
+    sequences = split_sequences(benchmark, stage.split, stage.get("sequences"))
     jobs = {
         seq.name: EnhanceJob(seq, root, make_enhancer, str(stage.device), stage.channel_order, int(stage.batch_size))
-        for seq in split_sequences(benchmark, stage.split, stage.get("sequences"))
+        for seq in sequences
         if stage.force or not is_enhanced(root, seq)
     }
     outcome = run_jobs(enhance_sequence, jobs, int(stage.n_jobs), stage.get("torch_threads"),
                        desc=f"enhance {root.name}", frames_of=lambda frames: frames, isolate=bool(stage.isolate))
     write_failure_log(root / "failures.log", outcome)
+    if stage.mlflow:
+        seconds = [read_seconds(time_file(root, s.name), len(s)) for s in sequences if is_enhanced(root, s)]
+        frames, total = sum(len(t) for t in seconds), float(sum(t.sum() for t in seconds))
+        prefix = f"enhance/{benchmark.name}/{root.name}"
+        log_to_mlflow("enhance", {"benchmark": benchmark.name, "enhancer": root.name},
+                      {"device": stage.device, "batch_size": stage.batch_size, "n_jobs": stage.n_jobs,
+                       "settings": enhancer_settings(cfg, stage)},
+                      {f"{prefix}/fps": frames / total if total > 0 else None, f"{prefix}/frames": frames,
+                       f"{prefix}/failed": len(outcome.failures)})
     raise_failures(outcome.failures, root / "failures.log")
     return outcome.results
 
