@@ -1,12 +1,24 @@
 # Root config: `tae <stage>` and `dvc exp run` compose this with the groups below.
 defaults:
   - _self_
+  - dataset: synth
+  - model: tae
+  - trainer: cpu
+  - train: default
+  - export: default
   - enhancer: none
   - tracker: csrt
   - track: default
   - enhance: default
+  - evaluation: default
+  - report: default
+  - pipeline: default
+  - launcher: basic
+  - experiment: null
+  - optional local: default
 
 seed: 0
+resume: false   # `tae train resume=true`: continue from ${train.out_dir}/last.ckpt
 
 paths:
   data: data
@@ -15,3 +27,5 @@ paths:
   results: results
   metrics: metrics
   reports: reports
+  plots: plots
+  code: .          # the repository root as seen from the dvc.yaml being run (pipelines/<name>: ../..)

@@ -28,13 +28,17 @@ class Enhancer(nn.Module):
     pad_multiple: ClassVar[int] = 1
     pad_mode: ClassVar[str] = "reflect"
     trainable: ClassVar[bool] = True
+    max_pixels: ClassVar[int | None] = None
+    """Largest H*W the method is meant to run on in one piece (e.g. global attention whose memory
+    grows with the square of the pixel count); ``None`` = no limit. Benchmarks skip larger sizes."""
     training_inputs: ClassVar[tuple[str, ...]] = ("low",)
     """Batch keys the training loss needs: ``low`` (B,3,H,W night input in [0,1]), ``box`` (B,4
     target box in crop pixels, NaN rows where none), ``high`` (paired normal-light image), ``low2``
     (a second independent low-light shot of the same scene), ``light`` (light-distribution map)."""
     training_recipe: ClassVar[dict[str, Any]] = {}
-    """The published optimiser settings: ``optimizer`` (adam | adamw), ``lr``, ``weight_decay``,
-    ``grad_clip``, ``batch_size``, ``epochs``, ``crop_size`` (and any method-specific keys)."""
+    """The published optimiser settings: ``optimizer`` (adam | adamw | sgd), ``lr``, ``weight_decay``,
+    ``grad_clip``, ``batch_size``, ``epochs`` (or ``steps``), ``crop_size`` (and optimiser or
+    method-specific keys such as ``betas``, ``eps``, ``momentum``, ``lr_decay``, ``loss_weights``)."""
 
     def enhance(self, x: torch.Tensor) -> torch.Tensor:
         """The method itself on a padded batch; returns the enhanced image (unclamped is fine)."""
@@ -77,6 +81,7 @@ def pad_to_multiple(x: torch.Tensor, multiple: int, mode: str = "reflect") -> to
     return F.pad(x, (0, pw, 0, ph), mode=mode)
 
 
+_WRAPPER_PREFIXES = ("module.", "enhancer.", "model.", "module.")
 _CONTAINER_KEYS = ("state_dict", "params", "model_state_dict", "model", "net", "params_ema")
 
 
@@ -105,8 +110,11 @@ def unwrap_state_dict(obj: Any, source: str | Path = "<checkpoint>") -> dict[str
     if not isinstance(obj, Mapping) or not obj or not all(isinstance(v, torch.Tensor) for v in obj.values()):
         raise CheckpointError(f"{source}: no tensor state dict found; the file holds {_describe(obj)}")
     state = dict(obj)
-    if all(k.startswith("module.") for k in state):
-        state = {k[len("module."):]: v for k, v in state.items()}
+    # DataParallel/DDP (``module.``) and training wrappers such as our Lightning ``EnhancerModule``
+    # (``enhancer.``) or other repos' ``model.`` prefix every key; strip such a common prefix.
+    for prefix in _WRAPPER_PREFIXES:
+        if all(k.startswith(prefix) for k in state):
+            state = {k[len(prefix):]: v for k, v in state.items()}
     return state
 
 
@@ -138,7 +146,8 @@ def load_state_strict(module: nn.Module, state: Mapping[str, torch.Tensor], sour
             if keys:
                 parts.append(f"{label} keys ({len(keys)}): " + ", ".join(keys[:10]) + (" ..." if len(keys) > 10 else ""))
         name = getattr(module, "name", type(module).__name__)
-        raise CheckpointError(f"{source}: does not fit enhancer {name!r}: " + "; ".join(parts))
+        described = f"; the file holds {_describe(state)}"
+        raise CheckpointError(f"{source}: does not fit enhancer {name!r}: " + "; ".join(parts) + described)
     module.load_state_dict(dict(state), strict=True)
 
 

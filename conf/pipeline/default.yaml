@@ -1,0 +1,37 @@
+# @package _global_
+# The embedded default study (`dvc repro`): NightSynth, TAE and Zero-DCE++ trained on CPU, four
+# enhancers and the plain tracker, three OpenCV trackers. The registries `datasets`, `models`,
+# `enhancers` and `trackers` hold the configs the DVC matrix stages select by name
+# (`tae <stage> --params params.yaml enhancer=tae` picks `enhancers.tae`).
+defaults:
+  - /dataset@datasets.synth: synth
+  - /enhancer@models.tae: tae
+  - /enhancer@enhancers.none: none
+  - /enhancer@enhancers.gamma: gamma
+  - /enhancer@enhancers.clahe: clahe
+  - /enhancer@enhancers.zero_dce_pp: zero_dce_pp
+  - /enhancer@enhancers.tae: tae
+  - /tracker@trackers.kcf: kcf
+  - /tracker@trackers.csrt: csrt
+  - /tracker@trackers.mosse: mosse
+  - _self_
+
+datasets:
+  synth:
+    root: ${paths.prepared}/synth/frames   # inside the prepare stage's output, so DVC tracks it
+
+# Trained enhancers load the checkpoints the pipeline trains.
+enhancers:
+  zero_dce_pp:
+    weights: ${paths.models}/zero_dce_pp/best.ckpt
+  tae:
+    weights: ${paths.models}/tae/best.ckpt
+
+pipeline:
+  benchmarks: [synth]          # prepared, enhanced, tracked and scored
+  train_benchmark: synth       # the train split TAE and the baselines learn from
+  models: [tae]                # TAE variants trained by `tae train` (keys of `models`)
+  trained_enhancers: [zero_dce_pp]   # baselines self-trained by `tae train-enhancer` (keys of `enhancers`)
+  enhancers: [gamma, clahe, zero_dce_pp, tae]   # run in front of every tracker (keys of `enhancers`)
+  baseline_enhancer: none      # the plain tracker every Δ is measured against
+  trackers: [kcf, csrt, mosse] # keys of `trackers`

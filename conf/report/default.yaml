@@ -1,0 +1,43 @@
+# `tae report`: the paper's tables (layouts in tae.reporting.report), figures and display names.
+labels:
+  none: ""
+  gamma: Gamma
+  he: HE
+  clahe: CLAHE
+  zero_dce_pp: Zero-DCE++
+  ruas: RUAS
+  pairlie: PairLIE
+  sci: SCI
+  ldenhancer: LDEnhancer
+  sct: SCT
+  darklighter: DarkLighter
+  highlightnet: HighlightNet
+  hvi_cidnet: HVI-CIDNet
+  darkir: DarkIR
+  tae: TAE
+tracker_labels:
+  kcf: KCF
+  csrt: CSRT
+  mosse: MOSSE
+  medianflow: MedianFlow
+  tld: TLD
+  boosting: Boosting
+  mil: MIL
+tables:
+  - name: table1
+    layout: tracker_pairs
+    enhancer: tae
+    caption: Trackers with and without TAE (AUC, precision, normalized precision; Δ in points).
+  - name: table2
+    layout: enhancer_rows
+    enhancers: [gamma, clahe, zero_dce_pp, tae]
+    metrics: [auc, norm_precision]
+    row_header: Method
+    caption: Enhancers in front of the first tracker.
+figures:
+  enhancer: tae          # solid boxes / "+TAE" curves in Fig. 3 and 4
+  tracker: null          # per-enhancer and per-attribute plots use this tracker (null: the first)
+  qualitative:
+    sequences: 3
+    frames: 4
+    display_gamma: 0.5   # display-only brightening of the night frames in Fig. 4
