@@ -4,7 +4,7 @@
     python benchmarks/tracker_speed.py [--index data/prepared/synth/index.json] [--frames 60]
 
 Prepare NightSynth first (``tae prepare dataset=synth``) or point ``--index`` at any prepared
-benchmark. The enhancer is ``gamma`` or ``zero_dce_pp`` where registered (first found), else a
+benchmark. The enhancer is ``zero_dce_pp`` or ``gamma`` where registered (first found), else a
 3-layer 32-channel conv net of Zero-DCE size standing in for one (random weights: its speed, not its
 output, is what is measured). Speed = frames / summed ``init``+``update`` seconds over the
 first ``--frames`` frames of ``--sequences`` test sequences (frame decoding excluded), from the
@@ -50,7 +50,7 @@ class SpeedConv(Enhancer):
 
 def _pick_enhancer() -> str:
     registry = discover()
-    return next((n for n in ("gamma", "zero_dce_pp") if n in registry), "speed_conv")
+    return next((n for n in ("zero_dce_pp", "gamma") if n in registry), "speed_conv")
 
 
 def _cut(seq: Sequence, frames: int) -> Sequence:

@@ -12,22 +12,12 @@ import torch
 
 from tae.boxes import iou
 from tae.data import load_index, read_frame
-from tae.enhancers import Enhancer, register
+from tae.enhancers import load_enhancer
 from tae.enhancers.online import OnlineEnhancer
 from tae.stages import enhance, track
 from tae.stages.config import compose
 from tae.trackers.runner import TrackJob, run_tracking
 from tiny_benchmark import KilledOn, make_tiny_benchmark
-
-
-@register("test_sqrt")
-class SqrtBrighten(Enhancer):
-    """A deterministic brightening curve (x ** 0.6) standing in for a learnt enhancer."""
-
-    trainable = False
-
-    def enhance(self, x: torch.Tensor) -> torch.Tensor:
-        return x.clamp_min(0) ** 0.6
 
 
 @pytest.fixture
@@ -117,22 +107,22 @@ def test_a_worker_killed_by_one_sequence_fails_only_that_sequence(tmp_path):
 
 
 def test_offline_and_online_enhancement_give_the_same_boxes(tmp_path, bench):
-    assert sorted(enhance.run(compose(_argv(tmp_path, "enhancer.name=test_sqrt")))) == ["seq0", "seq1", "seq2"]
-    root = tmp_path / "data" / "enhanced" / "tiny" / "test_sqrt"
-    online = OnlineEnhancer(SqrtBrighten())
+    assert sorted(enhance.run(compose(_argv(tmp_path, "enhancer=gamma")))) == ["seq0", "seq1", "seq2"]
+    root = tmp_path / "data" / "enhanced" / "tiny" / "gamma"
+    online = OnlineEnhancer(load_enhancer("gamma"))
     for seq in load_index(tmp_path / "prepared" / "tiny" / "index.json"):
         for i, frame in enumerate(seq.frames):
             enhanced = read_frame(root / seq.name / f"{frame.stem}.png")
             np.testing.assert_array_equal(enhanced, online(seq.frame(i)))
             assert enhanced.mean() > seq.frame(i).mean() + 10  # the enhancer really changed the frames
         assert len((root / f"{seq.name}_time.txt").read_text().split()) == len(seq)
-    assert enhance.run(compose(_argv(tmp_path, "enhancer.name=test_sqrt"))) == {}  # finished: skipped
+    assert enhance.run(compose(_argv(tmp_path, "enhancer=gamma"))) == {}  # finished: skipped
     with pytest.raises(ValueError, match="were made with"):  # never mix frames of two settings
-        enhance.run(compose(_argv(tmp_path, "enhancer.name=test_sqrt", "enhance.channel_order=bgr")))
+        enhance.run(compose(_argv(tmp_path, "enhancer=gamma", "enhance.channel_order=bgr")))
 
-    track.run(compose(_argv(tmp_path, "tracker=kcf", "enhancer.name=test_sqrt", "track.mode=offline", results="off")))
-    track.run(compose(_argv(tmp_path, "tracker=kcf", "enhancer.name=test_sqrt", "track.mode=online", results="on")))
-    off, on = tmp_path / "off" / "tiny" / "kcf" / "test_sqrt", tmp_path / "on" / "tiny" / "kcf" / "test_sqrt"
+    track.run(compose(_argv(tmp_path, "tracker=kcf", "enhancer=gamma", "track.mode=offline", results="off")))
+    track.run(compose(_argv(tmp_path, "tracker=kcf", "enhancer=gamma", "track.mode=online", results="on")))
+    off, on = tmp_path / "off" / "tiny" / "kcf" / "gamma", tmp_path / "on" / "tiny" / "kcf" / "gamma"
     assert len(_texts(off)) == 3 and _texts(off) == _texts(on)
     for folder, mode in ((off, "offline"), (on, "online")):
         summary = json.loads((folder / "summary.json").read_text())
@@ -143,10 +133,10 @@ def test_offline_and_online_enhancement_give_the_same_boxes(tmp_path, bench):
 
 def test_offline_mode_without_enhanced_frames_says_what_to_run(tmp_path, bench):
     with pytest.raises(ValueError, match="run `tae enhance` first|timing file missing"):
-        track.run(compose(_argv(tmp_path, "tracker=kcf", "enhancer.name=test_sqrt")))
+        track.run(compose(_argv(tmp_path, "tracker=kcf", "enhancer=gamma")))
     if not torch.cuda.is_available():
         with pytest.raises(ValueError, match="sees no CUDA device"):
-            track.run(compose(_argv(tmp_path, "tracker=kcf", "enhancer.name=test_sqrt", "track.mode=online",
+            track.run(compose(_argv(tmp_path, "tracker=kcf", "enhancer=gamma", "track.mode=online",
                                     "track.device=cuda")))
 
 
@@ -167,7 +157,7 @@ def test_external_results_go_through_the_runner(tmp_path, bench):
     assert {r["first_frame"] for r in summary["reports"].values()} == {"pysot_shift"}
     assert summary["fps_tracker"] is None and not (out / "seq0_time.txt").exists()
     with pytest.raises(ValueError, match="set enhancer=none"):
-        track.run(compose([*argv, "enhancer.name=test_sqrt"]))
+        track.run(compose([*argv, "enhancer=gamma"]))
     (ext / "seq2.txt").write_text("1,2,3,4\n")
     assert track.main([*argv, "track.force=true"]) == 1
     assert "1 lines but the sequence has 10 frames" in (out / "failures.log").read_text()

@@ -9,8 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tae.boxes import iou
-from tae.enhancers import Enhancer, register
-from tae.enhancers.none import NoEnhancer
+from tae.enhancers import Enhancer, load_enhancer
 from tae.enhancers.online import OnlineEnhancer, quantise
 from tae.errors import DataFormatError
 from tae.trackers import Tracker, discover, make_tracker
@@ -20,7 +19,6 @@ from tae.trackers.external import ExternalTracker, first_frame_convention, read_
 OPENCV = ("csrt", "kcf", "mosse", "medianflow", "tld", "boosting", "mil")
 
 
-@register("test_red_gain")
 class RedGain(Enhancer):
     """Brightens channel 0 only, so channel-order mistakes are visible."""
 
@@ -228,7 +226,7 @@ def test_external_errors_name_the_file_and_line(tmp_path):
 def test_identity_enhancer_round_trips_every_uint8_image_exactly(h, w, seed):
     image = np.random.default_rng(seed).integers(0, 256, (h, w, 3)).astype(np.uint8)
     image.flat[:3] = [0, 255, 128]
-    online = OnlineEnhancer(NoEnhancer())
+    online = OnlineEnhancer(load_enhancer("none"))
     np.testing.assert_array_equal(online(image), image)
     crops = torch.from_numpy(image).permute(2, 0, 1)[None].float()
     torch.testing.assert_close(online.enhance_crops(crops), crops, atol=1e-4, rtol=0)
