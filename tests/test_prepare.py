@@ -1,5 +1,4 @@
 import json
-import shutil
 from pathlib import Path
 
 import layouts
@@ -26,17 +25,6 @@ LAYOUTS = {
 }
 
 
-@pytest.fixture
-def conf_dir(tmp_path):
-    """A copy of conf/ whose defaults choose a dataset, as the merged project's config does."""
-    conf = tmp_path / "conf"
-    shutil.copytree(CONF, conf)
-    root = OmegaConf.load(conf / "config.yaml")
-    root.defaults = [{"dataset": "darktrack2021"}, *root.get("defaults", [])]
-    OmegaConf.save(root, conf / "config.yaml")
-    return conf
-
-
 def test_every_dataset_config_names_a_reader():
     names = sorted(p.stem for p in (CONF / "dataset").glob("*.yaml"))
     assert set(LAYOUTS) | {"pysot_json"} <= set(names)
@@ -46,12 +34,12 @@ def test_every_dataset_config_names_a_reader():
 
 
 @pytest.mark.parametrize("name", sorted(LAYOUTS))
-def test_prepare_indexes_each_layout(tmp_path, monkeypatch, conf_dir, name):
+def test_prepare_indexes_each_layout(tmp_path, monkeypatch, name):
     build, extra = LAYOUTS[name]
     project = tmp_path / "project"
     data = build(project / "data" / "raw" / name)
     monkeypatch.chdir(project)
-    cfg = compose([f"dataset={name}", f"dataset.root={data}", *extra], config_path=conf_dir)
+    cfg = compose([f"dataset={name}", f"dataset.root={data}", *extra])
     index = prepare.run(cfg)
     assert index == project / "data" / "prepared" / name / "index.json"
     stored = json.loads(index.read_text())
@@ -100,16 +88,16 @@ def test_prepare_stores_absolute_root_outside_project(tmp_path, monkeypatch):
     assert load_index(index)["car1"].frame(0).shape == (12, 16, 3)
 
 
-def test_prepare_cli_reports_bad_input_in_one_line(tmp_path, monkeypatch, conf_dir, capsys):
+def test_prepare_cli_reports_bad_input_in_one_line(tmp_path, monkeypatch, capsys):
     data = layouts.darktrack2021(tmp_path / "raw")
     (data / "DarkTrack2021" / "anno" / "car_1.txt").write_text("1,2,3,4\n1,2,three,4\n")
     monkeypatch.chdir(tmp_path)
-    monkeypatch.setenv("TAE_CONFIG_DIR", str(conf_dir))
-    assert prepare.main([f"dataset.root={data}"]) == 1
+    monkeypatch.setenv("TAE_CONFIG_DIR", str(CONF))
+    assert prepare.main(["dataset=darktrack2021", f"dataset.root={data}"]) == 1
     err = capsys.readouterr().err
     assert err.startswith("tae prepare: error: ") and "car_1.txt:2: field 3 'three' is not a number" in err
     assert not (tmp_path / "data" / "prepared" / "darktrack2021").exists()  # no partial output
-    assert prepare.main([f"dataset.root={data}", "dataset.sequences=[person_9]"]) == 0
+    assert prepare.main(["dataset=darktrack2021", f"dataset.root={data}", "dataset.sequences=[person_9]"]) == 0
     assert "prepared darktrack2021: 1 sequences, 3 frames, 1 warnings" in capsys.readouterr().out
 
 

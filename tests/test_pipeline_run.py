@@ -1,0 +1,111 @@
+"""`dvc repro` of the whole study on the tiny budget, end to end, in a temporary copy of the repository."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = [
+    "budget=tiny",
+    "pipeline.trackers=[kcf,mosse]",
+    "pipeline.enhancers=[gamma,tae]",
+    "pipeline.trained_enhancers=[]",
+    "report.tables=[{name: table1, layout: tracker_pairs, enhancer: tae}]",
+]
+
+
+def _env(root: Path) -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if k not in ("MLFLOW_TRACKING_URI", "TAE_PARENT_RUN_ID", "DVC_ROOT")}
+    env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"
+    env["DVC_NO_ANALYTICS"] = "1"
+    env["OMP_NUM_THREADS"] = env.get("OMP_NUM_THREADS", "2")
+    return env
+
+
+def _run(args: list[str], cwd: Path, env: dict[str, str], timeout: int = 1500) -> subprocess.CompletedProcess:
+    out = subprocess.run(args, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
+    assert out.returncode == 0, f"{' '.join(args)} failed ({out.returncode}):\n{out.stdout[-4000:]}\n{out.stderr[-4000:]}"
+    return out
+
+
+def copy_repository(dest: Path) -> Path:
+    """The project's files (tracked and new, not ignored) in a fresh git repository at ``dest``."""
+    listed = subprocess.run(["git", "ls-files", "-co", "--exclude-standard", "-z"], cwd=ROOT, capture_output=True,
+                            check=True).stdout.decode().split("\0")
+    for rel in filter(None, listed):
+        src, dst = ROOT / rel, dest / rel
+        if not src.exists() and not src.is_symlink():
+            continue
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        if src.is_symlink():
+            dst.symlink_to(os.readlink(src))
+        else:
+            shutil.copy2(src, dst)
+    git = ["git", "-c", "user.email=ci@tae", "-c", "user.name=ci"]
+    subprocess.run(git + ["init", "-q"], cwd=dest, check=True)
+    subprocess.run(git + ["add", "-A"], cwd=dest, check=True)
+    subprocess.run(git + ["commit", "-qm", "copy"], cwd=dest, check=True)
+    return dest
+
+
+@pytest.fixture(scope="module")
+def tiny_study(tmp_path_factory):
+    repo = copy_repository(tmp_path_factory.mktemp("study") / "repo")
+    env = _env(repo)
+    _run([sys.executable, "-m", "tae.cli", "compose", *TINY], repo, env)
+    first = _run(["dvc", "repro"], repo, env)
+    start = time.perf_counter()
+    second = _run(["dvc", "repro"], repo, env)
+    return repo, first, second, time.perf_counter() - start
+
+
+def test_dvc_repro_produces_metrics_and_reports(tiny_study):
+    repo, first, _, _ = tiny_study
+    tree = json.loads((repo / "metrics" / "ope.json").read_text())["ope"]["synth"]
+    for tracker in ("kcf", "mosse"):
+        for enhancer in ("none", "gamma", "tae"):
+            leaf = tree[tracker][enhancer]
+            assert 0.0 <= leaf["auc"] <= 1.0 and 0.0 <= leaf["precision"] <= 1.0
+            if enhancer != "none":
+                assert "delta_auc_pp" in leaf and 0.0 <= leaf["p_auc"] <= 1.0
+    tables = (repo / "reports" / "tables.md").read_text()
+    assert "KCF(+TAE)" in tables and "MOSSE(+TAE)" in tables
+    assert (repo / "reports" / "tables" / "table1.tex").read_text().startswith("% table1")
+    for figure in ("trackers/success.png", "trackers/precision.png", "enhancers/success.png", "qualitative.png"):
+        assert (repo / "reports" / "figures" / "synth" / figure).stat().st_size > 1000
+    assert "NOT the paper" in (repo / "reports" / "results.md").read_text()
+    assert (repo / "plots" / "synth" / "success.csv").read_text().startswith("threshold,value,series")
+    assert (repo / "models" / "tae" / "best.ckpt").is_file()
+
+
+def test_second_repro_changes_nothing(tiny_study):
+    _, _, second, seconds = tiny_study
+    assert "didn't change" in second.stdout and "Running stage" not in second.stdout
+    print(f"no-op dvc repro: {seconds:.1f} s")
+
+
+def test_mlflow_has_every_stage_and_metric(tiny_study):
+    import mlflow
+
+    repo = tiny_study[0]
+    mlflow.set_tracking_uri(f"sqlite:///{repo}/mlflow.db")
+    runs = mlflow.search_runs(experiment_names=["tae"], output_format="list")
+    parents = [r for r in runs if r.data.tags.get("tae.kind") == "pipeline"]
+    assert len(parents) == 1, "one parent run per pipeline run"
+    children = [r for r in runs if r.data.tags.get("mlflow.parentRunId") == parents[0].info.run_id]
+    stages = {r.data.tags.get("dvc_stage", "").split("@")[0] for r in children}
+    assert {"train", "evaluate", "report"} <= stages, stages
+    metrics = {k for r in children for k in r.data.metrics}
+    for key in ("ope/synth/kcf/tae/auc", "ope/synth/mosse/none/norm_precision", "ope/synth/kcf/gamma/delta_auc_pp"):
+        assert key in metrics
+    assert any(k.startswith("train/") for k in metrics) and any(k.startswith("val/") for k in metrics)
+    tagged = [r for r in children if r.data.tags.get("enhancer") == "tae" and r.data.tags.get("tracker") == "kcf"]
+    assert tagged and all(r.data.tags.get("benchmark") == "synth" and r.data.tags.get("git_sha") for r in tagged)
