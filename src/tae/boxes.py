@@ -74,16 +74,25 @@ def xyxy_to_xywh(boxes: np.ndarray) -> np.ndarray:
     return _like(out, boxes)
 
 
-def centres(boxes: np.ndarray, convention: CentreConvention = "half") -> np.ndarray:
-    """Box centres ``(N, 2)`` under a toolkit's centre ``convention``."""
+def centre_columns(boxes: np.ndarray, convention: CentreConvention = "half") -> tuple[np.ndarray, np.ndarray]:
+    """Box centres as two 1-D arrays ``(cx, cy)`` under a toolkit's centre ``convention``
+    (column-wise, so it runs on contiguous memory for the column-ordered arrays the OPE scorer stacks)."""
     b = as_boxes(boxes)
     if convention == "half":
-        c = b[:, :2] + b[:, 2:] / 2.0
-    elif convention == "half_minus_one":
-        c = b[:, :2] + (b[:, 2:] - 1.0) / 2.0
-    else:
-        raise ValueError(f"unknown centre convention {convention!r}; expected half or half_minus_one")
-    return _like(c, boxes)
+        return b[:, 0] + b[:, 2] * 0.5, b[:, 1] + b[:, 3] * 0.5  # * 0.5 is / 2 bit for bit
+    if convention == "half_minus_one":
+        return b[:, 0] + (b[:, 2] - 1.0) * 0.5, b[:, 1] + (b[:, 3] - 1.0) * 0.5
+    raise ValueError(f"unknown centre convention {convention!r}; expected half or half_minus_one")
+
+
+def centres(boxes: np.ndarray, convention: CentreConvention = "half") -> np.ndarray:
+    """Box centres ``(N, 2)`` under a toolkit's centre ``convention``."""
+    return _like(np.stack(centre_columns(boxes, convention), axis=1), boxes)
+
+
+def distance(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
+    """``sqrt(dx**2 + dy**2)`` in the toolkits' order of operations (not ``hypot``, which rounds differently)."""
+    return np.sqrt(dx * dx + dy * dy)
 
 
 def xywh_to_cxcywh(boxes: np.ndarray) -> np.ndarray:
@@ -114,28 +123,41 @@ def iou(a: np.ndarray, b: np.ndarray, eps: float = 0.0, form: IoUForm = "continu
     pa, pb = as_boxes(a), as_boxes(b)
     if pa.shape != pb.shape:
         raise ValueError(f"iou needs arrays of equal shape, got {pa.shape} and {pb.shape}")
-    if form == "continuous":
-        iw = np.maximum(0.0, np.minimum(pa[:, 0] + pa[:, 2], pb[:, 0] + pb[:, 2]) - np.maximum(pa[:, 0], pb[:, 0]))
-        ih = np.maximum(0.0, np.minimum(pa[:, 1] + pa[:, 3], pb[:, 1] + pb[:, 3]) - np.maximum(pa[:, 1], pb[:, 1]))
-    elif form == "inclusive":
-        iw = np.maximum(np.minimum(pa[:, 0] + pa[:, 2] - 1.0, pb[:, 0] + pb[:, 2] - 1.0) - np.maximum(pa[:, 0], pb[:, 0]) + 1.0, 0.0)
-        ih = np.maximum(np.minimum(pa[:, 1] + pa[:, 3] - 1.0, pb[:, 1] + pb[:, 3] - 1.0) - np.maximum(pa[:, 1], pb[:, 1]) + 1.0, 0.0)
-    else:
+    if form not in ("continuous", "inclusive"):
         raise ValueError(f"unknown IoU form {form!r}; expected continuous or inclusive")
-    inter = iw * ih
-    union = pa[:, 2] * pa[:, 3] + pb[:, 2] * pb[:, 3] - inter + eps
+    (ax, ay, aw, ah), (bx, by, bw, bh) = pa.T, pb.T
     with np.errstate(invalid="ignore", divide="ignore"):
-        out = np.where(union > 0, inter / np.where(union > 0, union, 1.0), 0.0)
+        inter = _side(ax, aw, bx, bw, form)
+        inter *= _side(ay, ah, by, bh, form)
+        union = aw * ah
+        union += bw * bh
+        union -= inter
+        if eps:
+            union += eps
+        out = np.divide(inter, union, out=inter)
+        np.copyto(out, 0.0, where=~(union > 0))  # a zero (or NaN) union gives 0
     if form == "continuous":
-        out = np.clip(out, 0.0, 1.0)
+        np.clip(out, 0.0, 1.0, out=out)
     out[~(_rows_finite(pa) & _rows_finite(pb))] = np.nan
     return _like(out, a)
 
 
+def _side(a: np.ndarray, a_size: np.ndarray, b: np.ndarray, b_size: np.ndarray, form: IoUForm) -> np.ndarray:
+    """Intersection length of intervals ``[a, a + a_size]`` and ``[b, b + b_size]`` (one axis of ``iou``)."""
+    if form == "continuous":
+        side = np.minimum(a + a_size, b + b_size)
+        side -= np.maximum(a, b)
+    else:
+        side = np.minimum(a + a_size - 1.0, b + b_size - 1.0)
+        side -= np.maximum(a, b)
+        side += 1.0
+    return np.maximum(0.0, side, out=side)
+
+
 def centre_error(a: np.ndarray, b: np.ndarray, convention: CentreConvention = "half") -> np.ndarray:
     """Row-wise Euclidean distance between box centres (pixels); NaN where either box is NaN."""
-    d = centres(as_boxes(a), convention) - centres(as_boxes(b), convention)
-    return _like(np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2), a)  # = (d**2).sum(axis=1), bit for bit
+    (ax, ay), (bx, by) = centre_columns(a, convention), centre_columns(b, convention)
+    return _like(distance(ax - bx, ay - by), a)
 
 
 def normalized_centre_error(

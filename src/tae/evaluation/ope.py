@@ -33,89 +33,198 @@ FORMAT = "tae-ope/1"
 _VALIDITY = {"nan": "finite", "wh_nonpositive": "wh_positive", "any_nonpositive": "all_positive"}
 
 
-def rejected_rows(pred: np.ndarray, protocol: Protocol) -> np.ndarray:
-    """Indices of predictions the protocol refuses to score (pytracking: NaN or negative size)."""
-    if protocol.reject_predictions == "none":
-        return np.zeros(0, dtype=np.int64)
-    p = boxes.as_boxes(pred)
-    with np.errstate(invalid="ignore"):
-        bad = np.isnan(p).any(axis=1) | (p[:, 2:] < 0).any(axis=1)
-    return np.flatnonzero(bad)
+def stack_boxes(arrays: list[np.ndarray]) -> np.ndarray:
+    """Concatenate ``(n_i, 4)`` box arrays into one ``(N, 4)`` array stored column by column
+    (Fortran order), so that every column ``b[:, k]`` the box maths reads is contiguous."""
+    if not arrays:
+        return np.zeros((0, 4), order="F")
+    return np.concatenate([a.T for a in arrays], axis=1).T
 
 
-def _replacement_mask(pred: np.ndarray, gt: np.ndarray, protocol: Protocol) -> np.ndarray:
-    gt_has_nan = np.isnan(gt).any(axis=1)
-    with np.errstate(invalid="ignore"):
-        if protocol.replace_predictions == "zero_wh":
-            bad = (pred[:, 2:] == 0).any(axis=1)
-        else:  # MATLAB: `if (isnan(r) | r(3)<=0 | r(4)<=0) & ~isnan(anno)` is true only element-wise everywhere
-            bad = np.isnan(pred).all(axis=1) | (pred[:, 2:] <= 0).any(axis=1)
-    mask = bad & ~gt_has_nan
-    mask[0] = False
-    return mask
+def _first_frame(flags: np.ndarray, starts: np.ndarray) -> tuple[int, int]:
+    """``(sequence, 0-based frame)`` of the first true entry of per-frame ``flags``."""
+    row = int(np.flatnonzero(flags)[0])
+    seq = int(np.searchsorted(starts, row, side="right")) - 1
+    return seq, row - int(starts[seq])
+
+
+def _offsets(lengths: np.ndarray) -> np.ndarray:
+    return np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64)
+
+
+def _prepare(names: tuple[str, ...], preds: list[np.ndarray], g: np.ndarray, lengths: np.ndarray,
+             protocol: Protocol) -> np.ndarray:
+    """All predictions ``(N, 4)`` as the protocol scores them, in the toolkits' order of steps:
+    rejection (of every recorded row), length, replacement (chained within each sequence),
+    zero padding, frame 1. ``preds`` are validated ``(n_i, 4)`` arrays, ``g`` the stacked GT."""
+    recorded = np.array([len(p) for p in preds], dtype=np.int64)
+    raw = stack_boxes(preds)
+    raw_starts = _offsets(recorded)
+    if protocol.reject_predictions != "none":
+        with np.errstate(invalid="ignore"):
+            bad = (np.isnan(raw[:, 0]) | np.isnan(raw[:, 1]) | np.isnan(raw[:, 2]) | np.isnan(raw[:, 3])
+                   | (raw[:, 2] < 0) | (raw[:, 3] < 0))
+        if bad.any():
+            seq, frame = _first_frame(bad, raw_starts)
+            raise ValueError(
+                f"sequence {names[seq]!r}: frame {frame + 1} prediction {raw[raw_starts[seq] + frame].tolist()} is NaN or "
+                f"has a negative size, which protocol {protocol.name!r} rejects (reject_predictions={protocol.reject_predictions})"
+            )
+    starts = _offsets(lengths)
+    if (recorded == lengths).all():
+        p, in_record = raw, None
+    else:
+        if protocol.length_mismatch == "error":
+            i = int(np.flatnonzero(recorded != lengths)[0])
+            raise ValueError(f"sequence {names[i]!r}: {recorded[i]} predictions but {lengths[i]} ground-truth frames")
+        local = np.arange(len(g)) - np.repeat(starts, lengths)
+        in_record = local < np.repeat(recorded, lengths)  # rows past a short result are padded with zeros
+        p = np.zeros((len(g), 4), order="F")
+        p[in_record] = raw[(np.repeat(raw_starts, lengths) + local)[in_record]]
+    if protocol.replace_predictions != "none":
+        with np.errstate(invalid="ignore"):
+            if protocol.replace_predictions == "zero_wh":
+                replace = (p[:, 2] == 0) | (p[:, 3] == 0)
+            else:  # MATLAB: `if (isnan(r) | r(3)<=0 | r(4)<=0) & ~isnan(anno)` is true only element-wise everywhere
+                replace = ((np.isnan(p[:, 0]) & np.isnan(p[:, 1]) & np.isnan(p[:, 2]) & np.isnan(p[:, 3]))
+                           | (p[:, 2] <= 0) | (p[:, 3] <= 0))
+        replace &= ~(np.isnan(g[:, 0]) | np.isnan(g[:, 1]) | np.isnan(g[:, 2]) | np.isnan(g[:, 3]))
+        if in_record is not None:
+            replace &= in_record
+        replace[starts] = False  # frame 1 is never replaced, so no chain crosses into the previous sequence
+        if replace.any():
+            source = np.where(replace, 0, np.arange(len(p)))
+            p = p[np.maximum.accumulate(source)]  # chained: each takes the last kept box
+    if protocol.first_frame == "gt":
+        p[starts] = g[starts]  # p is this function's own array
+    return p
 
 
 def prepare_predictions(name: str, pred: np.ndarray, gt: np.ndarray, protocol: Protocol) -> np.ndarray:
     """Predictions of one sequence as the protocol scores them (in the toolkits' order of steps)."""
     try:
-        pred = boxes.as_boxes(pred).copy()
+        pred = boxes.as_boxes(pred)
     except ValueError as err:
         raise ValueError(f"sequence {name!r} predictions: {err}") from None
-    bad = rejected_rows(pred, protocol)
-    if len(bad):
-        raise ValueError(
-            f"sequence {name!r}: frame {bad[0] + 1} prediction {pred[bad[0]].tolist()} is NaN or has a negative "
-            f"size, which protocol {protocol.name!r} rejects (reject_predictions={protocol.reject_predictions})"
-        )
-    n = len(gt)
-    if len(pred) != n and protocol.length_mismatch == "error":
-        raise ValueError(f"sequence {name!r}: {len(pred)} predictions but {n} ground-truth frames")
-    pred = pred[:n]
-    if protocol.replace_predictions != "none" and len(pred) > 1:
-        mask = _replacement_mask(pred, gt[: len(pred)], protocol)
-        source = np.where(mask, 0, np.arange(len(pred)))
-        pred = pred[np.maximum.accumulate(source)]  # chained: each takes the last kept box
-    if len(pred) < n:
-        pred = np.concatenate([pred, np.zeros((n - len(pred), 4))])
-    if protocol.first_frame == "gt":
-        pred[0] = gt[0]
-    return pred
+    g = boxes.as_boxes(gt)
+    return np.ascontiguousarray(_prepare((name,), [pred], stack_boxes([g]), np.array([len(g)]), protocol))
 
 
 def threshold_index(values: np.ndarray, thresholds: np.ndarray, step: float) -> np.ndarray:
     """``np.searchsorted(thresholds, values, side="left")`` (how many thresholds are < each value)
-    for thresholds spaced ``step`` apart from 0, in O(1) per value: a guess from the spacing, then
-    one exact correction each way against the threshold values themselves (ties stay exact)."""
-    n = len(thresholds)
-    with np.errstate(invalid="ignore", over="ignore"):
-        index = np.ceil(np.clip(values / step, -1.0, float(n))).astype(np.int64)
-    np.clip(index, 0, n, out=index)
-    below = np.concatenate([[-np.inf], thresholds, [np.inf]])  # below[k] = thresholds[k - 1]
-    index -= below[index] >= values
-    np.maximum(index, 0, out=index)
-    index += below[index + 1] < values
+    for thresholds within a few ulps of ``k * step`` and values that are not NaN, in O(1) per value:
+    every threshold below the nearest one ``m`` is < the value and every one above is >, so the
+    answer is ``m`` plus one exact comparison with ``thresholds[m]`` (ties stay exact)."""
+    guess = np.multiply(values, 1.0 / step)
+    np.rint(guess, out=guess)
+    np.clip(guess, 0.0, len(thresholds) - 1.0, out=guess)
+    index = guess.astype(np.intp)
+    index += np.take(thresholds, index) < values
     return index
 
 
-def _curves(sid: np.ndarray, keep: np.ndarray, index: np.ndarray, n_seq: int, n_thr: int, prefix: bool,
-            denominators: np.ndarray) -> np.ndarray:
-    """Per-sequence fraction of frames passing each threshold."""
-    counts = np.bincount(sid[keep] * (n_thr + 1) + index[keep], minlength=n_seq * (n_thr + 1)).reshape(n_seq, n_thr + 1)
-    if prefix:  # passes thresholds t < index
-        passes = np.cumsum(counts[:, ::-1], axis=1)[:, ::-1][:, 1:]
-    else:  # passes thresholds t >= index
-        passes = np.cumsum(counts, axis=1)[:, :n_thr]
-    return passes / denominators[:, None]
+def _frame_values(g: np.ndarray, p: np.ndarray, protocol: Protocol) -> list[tuple[np.ndarray, np.ndarray | None]]:
+    """Per frame of a block: overlap, centre error and normalized centre error, each with the
+    mask of frames that are invalid for it (None: none are)."""
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        invalid = None if protocol.invalid_gt == "none" else ~boxes.valid_mask(g, _VALIDITY[protocol.invalid_gt])
+        overlap = boxes.iou(p, g, eps=protocol.iou_eps, form=protocol.iou_form)
+        # centre errors as boxes.centre_error computes them, with the centres shared by both metrics
+        (px, py), (gx, gy) = boxes.centre_columns(p, protocol.centre), boxes.centre_columns(g, protocol.centre)
+        centre_err = boxes.distance(px - gx, py - gy)
+        # normalized: both centres divided by the GT size first, as pysot and pytracking do
+        gw, gh = g[:, 2] + protocol.norm_eps, g[:, 3] + protocol.norm_eps
+        norm_gx, norm_gy = gx / gw, gy / gh
+        px /= gw
+        px -= norm_gx
+        py /= gh
+        py -= norm_gy
+        norm_err = boxes.distance(px, py)
+        if protocol.precision_validity == "centre_positive":
+            invalid_p = ~((gx > 0) & (gy > 0))
+            invalid_np = ~((norm_gx > 0) & (norm_gy > 0))
+        else:
+            invalid_p = invalid_np = invalid
+    return [(overlap, invalid), (centre_err, invalid_p), (norm_err, invalid_np)]
 
 
-def _error_values(err: np.ndarray, invalid: np.ndarray, handling: str) -> np.ndarray:
-    """Errors with NaN failing and invalid frames set to pass (``hit``) or fail every threshold."""
-    values = np.where(np.isnan(err), np.inf, err)
-    if handling == "hit":
-        values[invalid] = -np.inf
-    elif handling == "fail":
-        values[invalid] = np.inf
-    return values
+@dataclass(frozen=True)
+class _Curve:
+    """How one curve bins its per-frame values: thresholds ``t_k ~ k * step``, pass ``>`` (strict)
+    or ``<=``, and what invalid frames do."""
+
+    thresholds: np.ndarray
+    step: float
+    strict: bool
+    handling: str
+
+    def bins(self, values: np.ndarray, bad: np.ndarray | None) -> np.ndarray:
+        """Threshold index per frame (``len(thresholds) + 1`` for excluded frames); ``values`` is overwritten."""
+        fail = -np.inf if self.strict else np.inf
+        (np.fmax if self.strict else np.fmin)(values, fail, out=values)  # NaN (no box) fails every threshold
+        if bad is not None and self.handling != "exclude":
+            np.copyto(values, fail if self.handling == "fail" else -fail, where=bad)
+        index = threshold_index(values, self.thresholds, self.step)
+        if bad is not None and self.handling == "exclude":
+            np.copyto(index, len(self.thresholds) + 1, where=bad)
+        return index
+
+    def fractions(self, counts: np.ndarray) -> np.ndarray:
+        """``(S, T)`` fraction passing each threshold from ``(S, T + 1)`` counts per threshold index."""
+        if self.strict:  # passes thresholds t < index
+            passes = np.cumsum(counts[:, ::-1], axis=1)[:, ::-1][:, 1:]
+        else:  # passes thresholds t >= index
+            passes = np.cumsum(counts, axis=1)[:, :-1]
+        return passes / counts.sum(axis=1, keepdims=True).astype(np.float64)
+
+
+BLOCK = 16_384  # frames per block of whole sequences: the block's temporaries stay small and are reused
+
+
+def _blocks(lengths: np.ndarray, size: int = BLOCK) -> list[tuple[int, int]]:
+    """Consecutive ``[i, j)`` ranges of sequences holding about ``size`` frames each (a longer
+    sequence is a block of its own)."""
+    ends = np.cumsum(lengths)
+    cuts = np.unique(np.searchsorted(ends, np.arange(size, ends[-1], size), side="left") + 1)
+    edges = [0, *cuts[cuts < len(lengths)].tolist(), len(lengths)]
+    return list(zip(edges[:-1], edges[1:]))
+
+
+def _score(names: tuple[str, ...], gts: list[np.ndarray], preds: list[np.ndarray],
+           protocol: Protocol) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
+    """The success, precision and normalized precision curves ``(S, T)``, the frames ``(S,)`` and
+    the frames scored per sequence ``(S, 3)``. Frames are scored in blocks of whole sequences:
+    each block is stacked once, its predictions prepared, and each frame's threshold index counted
+    per sequence with one ``bincount`` per curve (no loop over sequences or thresholds)."""
+    curves = (
+        _Curve(protocol.overlap_threshold_values(), 0.05, True, protocol.invalid_in_success),
+        _Curve(CENTRE_THRESHOLDS, 1.0, False, protocol.invalid_in_precision),
+        _Curve(NORM_THRESHOLDS, 0.01, False, protocol.invalid_in_norm_precision),
+    )
+    lengths = np.array([len(g) for g in gts], dtype=np.int64)
+    sizes = [len(c.thresholds) + 2 for c in curves]
+    counts = [np.empty((len(names), size), dtype=np.intp) for size in sizes]
+    for i, j in _blocks(lengths):
+        g = stack_boxes(gts[i:j])
+        p = _prepare(names[i:j], preds[i:j], g, lengths[i:j], protocol)
+        sid = np.repeat(np.arange(j - i, dtype=np.intp), lengths[i:j])
+        for curve, size, total, (values, bad) in zip(curves, sizes, counts, _frame_values(g, p, protocol)):
+            bins = curve.bins(values, bad)
+            bins += sid * size
+            total[i:j] = np.bincount(bins, minlength=(j - i) * size).reshape(j - i, size)
+    out, scored = [], []
+    for curve, total in zip(curves, counts):
+        total = total[:, :-1]  # the last bin holds excluded frames
+        n_scored = total.sum(axis=1)
+        empty = np.flatnonzero(n_scored == 0)
+        if len(empty):
+            raise ValueError(
+                f"sequence {names[empty[0]]!r} has no valid ground-truth frame, so protocol {protocol.name!r} "
+                "(which excludes invalid frames) cannot score it"
+            )
+        out.append(curve.fractions(total))
+        scored.append(n_scored)
+    return out, lengths, np.stack(scored, axis=1)
 
 
 @dataclass(frozen=True, eq=False)
@@ -324,53 +433,13 @@ def evaluate(
         if len(g) == 0:
             raise ValueError(f"sequence {name!r} has no ground-truth frames")
         gts.append(g)
-    preds = [prepare_predictions(n, predictions[n], g, protocol) for n, g in zip(names, gts)]
-    lengths = np.array([len(g) for g in gts], dtype=np.int64)
-    sid = np.repeat(np.arange(len(names)), lengths)
-    g = np.concatenate(gts)
-    p = np.concatenate(preds)
-
-    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        if protocol.invalid_gt == "none":
-            invalid = np.zeros(len(g), dtype=bool)
-        else:
-            invalid = ~boxes.valid_mask(g, _VALIDITY[protocol.invalid_gt])
-        overlap = boxes.iou(p, g, eps=protocol.iou_eps, form=protocol.iou_form)
-        # centre errors as boxes.centre_error computes them, with the centres shared by both metrics
-        pred_centre, gt_centre = boxes.centres(p, protocol.centre), boxes.centres(g, protocol.centre)
-        d = pred_centre - gt_centre
-        centre_err = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2)
-        # normalized: both centres divided by the GT size first, as pysot and pytracking do
-        wh = g[:, 2:] + protocol.norm_eps
-        gt_norm_centre = gt_centre / wh
-        d = pred_centre / wh - gt_norm_centre
-        norm_err = np.sqrt(d[:, 0] ** 2 + d[:, 1] ** 2)
-        if protocol.precision_validity == "centre_positive":
-            invalid_p = ~((gt_centre[:, 0] > 0) & (gt_centre[:, 1] > 0))
-            invalid_np = ~((gt_norm_centre[:, 0] > 0) & (gt_norm_centre[:, 1] > 0))
-        else:
-            invalid_p = invalid_np = invalid
-
-    overlap = np.where(np.isnan(overlap), -np.inf, overlap)
-    if protocol.invalid_in_success == "fail":
-        overlap[invalid] = -np.inf
-    thresholds = protocol.overlap_threshold_values()
-    blocks = []
-    for values, bad, handling, thr, step, strict in (
-        (overlap, invalid, protocol.invalid_in_success, thresholds, 0.05, True),
-        (_error_values(centre_err, invalid_p, protocol.invalid_in_precision), invalid_p, protocol.invalid_in_precision, CENTRE_THRESHOLDS, 1.0, False),
-        (_error_values(norm_err, invalid_np, protocol.invalid_in_norm_precision), invalid_np, protocol.invalid_in_norm_precision, NORM_THRESHOLDS, 0.01, False),
-    ):
-        keep = ~bad if handling == "exclude" else np.ones(len(g), dtype=bool)
-        denominators = np.bincount(sid[keep], minlength=len(names))
-        empty = np.flatnonzero(denominators == 0)
-        if len(empty):
-            raise ValueError(
-                f"sequence {names[empty[0]]!r} has no valid ground-truth frame, so protocol {protocol.name!r} "
-                "(which excludes invalid frames) cannot score it"
-            )
-        index = threshold_index(values, thr, step)
-        blocks.append((_curves(sid, keep, index, len(names), len(thr), strict, denominators.astype(np.float64)), denominators))
+    preds = []
+    for name in names:
+        try:
+            preds.append(boxes.as_boxes(predictions[name]))
+        except ValueError as err:
+            raise ValueError(f"sequence {name!r} predictions: {err}") from None
+    (success, precision, norm_precision), lengths, n_scored = _score(names, gts, preds, protocol)
 
     fps = np.full(len(names), np.nan)
     for i, name in enumerate(names):
@@ -379,11 +448,11 @@ def evaluate(
     return OPEResult(
         protocol=protocol,
         sequences=names,
-        success=blocks[0][0],
-        precision=blocks[1][0],
-        norm_precision=blocks[2][0],
+        success=success,
+        precision=precision,
+        norm_precision=norm_precision,
         n_frames=lengths,
-        n_scored=np.stack([b[1] for b in blocks], axis=1),
+        n_scored=n_scored,
         fps=fps,
         attributes=_group_members(attributes, names, single=False),
         categories=_group_members(categories, names, single=True),
