@@ -114,10 +114,16 @@ def threshold_index(values: np.ndarray, thresholds: np.ndarray, step: float) -> 
     """``np.searchsorted(thresholds, values, side="left")`` (how many thresholds are < each value)
     for thresholds within a few ulps of ``k * step`` and values that are not NaN, in O(1) per value:
     every threshold below the nearest one ``m`` is < the value and every one above is >, so the
-    answer is ``m`` plus one exact comparison with ``thresholds[m]`` (ties stay exact)."""
+    answer is ``m`` plus one exact comparison with ``thresholds[m]`` (ties stay exact). For the
+    integers ``0, 1, ...`` it is ``ceil(value)``, exactly."""
+    top = len(thresholds) - 1.0
+    if step == 1.0 and np.array_equal(thresholds, np.arange(len(thresholds))):
+        index = np.ceil(values)
+        np.clip(index, 0.0, top + 1.0, out=index)
+        return index.astype(np.intp)
     guess = np.multiply(values, 1.0 / step)
     np.rint(guess, out=guess)
-    np.clip(guess, 0.0, len(thresholds) - 1.0, out=guess)
+    np.clip(guess, 0.0, top, out=guess)
     index = guess.astype(np.intp)
     index += np.take(thresholds, index) < values
     return index
@@ -161,7 +167,7 @@ class _Curve:
     def bins(self, values: np.ndarray, bad: np.ndarray | None) -> np.ndarray:
         """Threshold index per frame (``len(thresholds) + 1`` for excluded frames); ``values`` is overwritten."""
         fail = -np.inf if self.strict else np.inf
-        (np.fmax if self.strict else np.fmin)(values, fail, out=values)  # NaN (no box) fails every threshold
+        np.copyto(values, fail, where=np.isnan(values))  # NaN (no box) fails every threshold
         if bad is not None and self.handling != "exclude":
             np.copyto(values, fail if self.handling == "fail" else -fail, where=bad)
         index = threshold_index(values, self.thresholds, self.step)
