@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from tae.cli import main as tae_main
 from tae.data import Benchmark, Sequence, load_index, write_index
@@ -162,3 +164,49 @@ def test_plot_legend_is_sorted_by_score(tmp_path: Path) -> None:
     assert svg.index("good [") < svg.index("bad [")
     write_curve_csv({"bad": bad, "good": good}, tmp_path / "p.csv", "precision")
     assert (tmp_path / "p.csv").read_text().splitlines()[0] == "threshold,bad,good"
+
+
+_FIELDS = st.one_of(
+    st.floats(allow_nan=False, allow_infinity=False).map(repr),
+    st.floats(-1e4, 1e4, allow_nan=False).map(lambda v: f"{v:.3f}"),
+    st.integers(-10**25, 10**25).map(str),
+    st.sampled_from(["nan", "NaN", "-nan", "+NAN", " nan", "inf", "-Infinity", "1e400", "1e-400", "", " ", "1e", ".", "-",
+                     ".5", "5.", "+1", "1_0", "0x10", "nan(1)", "NA", "1.5d0", '"1"', "1 2", "١", "\x0c1", "1\x00", "e5"]),
+)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.lists(_FIELDS, min_size=1, max_size=5), min_size=1, max_size=6), st.sampled_from([1, 4]),
+       st.sampled_from([",", "\t", " ", ", ", "  ", ",\t"]), st.sampled_from(["\n", "\r\n", "\r"]),
+       st.sampled_from([(",",), ("\t", ","), (",", "\t", "whitespace"), ("whitespace", ",")]), st.sampled_from(["", "\n", "\n\n  "]))
+def test_fast_reading_agrees_with_the_strict_parser(tmp_path_factory, rows, n_fields, sep, newline, delimiters, tail) -> None:
+    """The one-call fast path returns exactly what the strict line-by-line parser returns, and
+    never accepts a file the strict parser refuses (which then raises with its precise message)."""
+    from tae.evaluation.results import _parse_strict, parse_numeric_file
+
+    path = tmp_path_factory.mktemp("fast") / "r.txt"
+    path.write_bytes((newline.join(sep.join(row) for row in rows) + tail).encode("utf-8"))
+    try:
+        strict = _parse_strict(path, path.read_bytes(), n_fields, delimiters)
+    except DataFormatError as err:
+        with pytest.raises(DataFormatError) as fast_err:
+            parse_numeric_file(path, n_fields, delimiters)
+        assert str(fast_err.value) == str(err)
+        return
+    fast = parse_numeric_file(path, n_fields, delimiters)
+    assert fast.shape == strict.shape and fast.tobytes() == np.where(np.isnan(strict), fast, strict).tobytes()
+    assert (np.isnan(fast) == np.isnan(strict)).all()
+
+
+def test_many_files_are_read_together_and_a_bad_one_is_named(tmp_path: Path) -> None:
+    rng = np.random.default_rng(5)
+    boxes = {f"s{i}": np.round(rng.uniform(0, 300, (int(rng.integers(1, 40)), 4)), 3) for i in range(6)}
+    for name, b in boxes.items():
+        _write_boxes(tmp_path / f"{name}.txt", b)
+    (tmp_path / "s6.txt").write_text("1, 2, 3, 4\n5,6,7,8\n")  # blanks: read by the strict parser
+    boxes["s6"] = np.array([[1.0, 2, 3, 4], [5, 6, 7, 8]])
+    got = read_results(tmp_path, list(boxes), Protocol.preset("v4r"))
+    assert all(np.array_equal(got[n], b) for n, b in boxes.items())
+    (tmp_path / "s3.txt").write_text("1,2,3,4\n1,2,3,4,5\n1,2,3\n")  # right number of commas overall
+    with pytest.raises(DataFormatError, match=r"s3\.txt:2: expected x,y,w,h"):
+        read_results(tmp_path, list(boxes), Protocol.preset("v4r"))

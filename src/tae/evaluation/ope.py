@@ -10,6 +10,7 @@ reduced to the index of the first threshold it passes, so per-sequence curves ar
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -372,10 +373,15 @@ class OPEResult:
 def _json_ready(value: Any) -> Any:
     """NaN → None recursively, so the JSON is strict."""
     if isinstance(value, float):
-        return value if np.isfinite(value) else None
+        return value if math.isfinite(value) else None
     if isinstance(value, dict):
         return {k: _json_ready(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
+        try:
+            if all(map(math.isfinite, value)):  # a curve of finite numbers (the common case): nothing to convert
+                return list(value)
+        except TypeError:  # not all numbers
+            pass
         return [_json_ready(v) for v in value]
     return value
 
