@@ -21,7 +21,7 @@ import numpy as np
 from tae import boxes
 from tae.evaluation.protocols import Protocol
 from tae.evaluation.results import read_results, read_times
-from tae.evaluation.statistics import bootstrap_interval, paired_bootstrap
+from tae.evaluation.statistics import bootstrap_intervals, paired_bootstrap
 
 CENTRE_THRESHOLDS = np.arange(0, 51, dtype=np.float64)
 NORM_THRESHOLDS = np.arange(0, 51, dtype=np.float64) / 100.0
@@ -185,7 +185,7 @@ class _Curve:
         return passes / counts.sum(axis=1, keepdims=True).astype(np.float64)
 
 
-BLOCK = 16_384  # frames per block of whole sequences: the block's temporaries stay small and are reused
+BLOCK = 8192  # frames per block of whole sequences: the block's temporaries stay small and are reused
 
 
 def _blocks(lengths: np.ndarray, size: int = BLOCK) -> list[tuple[int, int]]:
@@ -317,10 +317,8 @@ class OPEResult:
                 "level": 0.95,
                 "n_bootstrap": self.n_bootstrap,
                 "seed": self.seed,
-                **{
-                    m: list(bootstrap_interval(scores[m], kept[m], self.n_bootstrap, self.seed))
-                    for m in ("auc", "precision", "norm_precision")
-                },
+                **{m: list(ci) for m, ci in bootstrap_intervals({m: scores[m] for m in ("auc", "precision", "norm_precision")},
+                                                                kept, self.n_bootstrap, self.seed).items()},
             }
         return out
 

@@ -7,6 +7,7 @@ the MATLAB rule that drops all-zero curves), which is exactly how the toolkits a
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -22,7 +23,9 @@ def resample_indices(n_items: int, n_bootstrap: int, seed: int) -> np.ndarray:
 def kept_means(values: np.ndarray, kept: np.ndarray | None, indices: np.ndarray) -> np.ndarray:
     """Mean of ``values`` over the kept items of each resample (NaN where a resample keeps none)."""
     values = np.asarray(values, dtype=np.float64)
-    weights = np.ones(len(values)) if kept is None else np.asarray(kept, dtype=np.float64)
+    if kept is None or np.all(kept):  # every weight is 1: the count is the resample size, exactly
+        return values[indices].sum(axis=1) / float(indices.shape[1])
+    weights = np.asarray(kept, dtype=np.float64)
     num = (values * weights)[indices].sum(axis=1)
     den = weights[indices].sum(axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -42,8 +45,16 @@ def bootstrap_interval(
     values: np.ndarray, kept: np.ndarray | None = None, n_bootstrap: int = 1000, seed: int = 0, level: float = LEVEL
 ) -> tuple[float, float]:
     """Percentile bootstrap interval of the mean of per-sequence ``values``."""
-    indices = resample_indices(len(values), n_bootstrap, seed)
-    return _percentiles(kept_means(values, kept, indices), level)
+    return bootstrap_intervals({"value": values}, {"value": kept}, n_bootstrap, seed, level)["value"]
+
+
+def bootstrap_intervals(
+    values: Mapping[str, np.ndarray], kept: Mapping[str, np.ndarray | None], n_bootstrap: int = 1000, seed: int = 0,
+    level: float = LEVEL,
+) -> dict[str, tuple[float, float]]:
+    """``bootstrap_interval`` of several metrics of the same sequences (one draw of resamples serves all)."""
+    indices = resample_indices(len(next(iter(values.values()))), n_bootstrap, seed)
+    return {m: _percentiles(kept_means(v, kept.get(m), indices), level) for m, v in values.items()}
 
 
 @dataclass(frozen=True)
