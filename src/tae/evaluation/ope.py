@@ -1,11 +1,13 @@
 """Vectorised one-pass evaluation (OPE) under a ``Protocol``.
 
-All frames of all sequences are scored at once: the predictions are prepared per the protocol
-(rejection, replacement, length, frame 1), IoU and (normalized) centre errors come from
-``tae.boxes`` on the concatenated arrays, and each frame's pass/fail over every threshold is
-reduced to the index of the first threshold it passes, so per-sequence curves are one
-``bincount`` and a cumulative sum, with the toolkits' exact comparisons (``>`` for overlap,
-``<=`` for errors) and counts divided by the toolkit's denominator.
+Frames are scored in blocks of whole sequences (about ``BLOCK`` frames each, so the temporaries
+stay small and are reused; no Python loop over sequences or thresholds): each block's ground
+truth and predictions are stacked column by column once, the predictions prepared per the
+protocol (rejection, replacement, length, frame 1), IoU and (normalized) centre errors computed
+by ``tae.boxes``, and each frame's pass/fail over every threshold reduced to the index of the
+first threshold it passes, so per-sequence curves are one ``bincount`` per curve and a
+cumulative sum, with the toolkits' exact comparisons (``>`` for overlap, ``<=`` for errors) and
+counts divided by the toolkit's denominator.
 """
 
 from __future__ import annotations
@@ -37,8 +39,6 @@ _VALIDITY = {"nan": "finite", "wh_nonpositive": "wh_positive", "any_nonpositive"
 def stack_boxes(arrays: list[np.ndarray]) -> np.ndarray:
     """Concatenate ``(n_i, 4)`` box arrays into one ``(N, 4)`` array stored column by column
     (Fortran order), so that every column ``b[:, k]`` the box maths reads is contiguous."""
-    if not arrays:
-        return np.zeros((0, 4), order="F")
     return np.concatenate([a.T for a in arrays], axis=1).T
 
 
