@@ -265,3 +265,22 @@ def test_pixel_inclusive_iou_can_pass_the_threshold_one() -> None:
     pred = gt + [[0, 0, 0, 0], [500, 0, 0, 0]]
     assert evaluate({"s": gt}, {"s": pred}, Protocol.preset("pytracking"), n_bootstrap=0).success[0, 20] == 0.5
     assert evaluate({"s": gt}, {"s": pred}, Protocol.preset("got10k-otb"), n_bootstrap=0).success[0, 20] == 0.0
+
+
+@pytest.mark.parametrize("preset", ORDER)
+def test_scoring_in_blocks_of_sequences_changes_nothing(monkeypatch, preset) -> None:
+    """Blocks smaller than one sequence, cutting between sequences, or holding everything: same bits."""
+    from tae.evaluation import ope
+
+    gts, preds = _random_set(7, n_seq=9)
+    protocol = Protocol.preset(preset)
+    whole = evaluate(gts, preds, protocol, n_bootstrap=0)
+    for block in (1, 17, 40):
+        monkeypatch.setattr(ope, "BLOCK", block)
+        r = evaluate(gts, preds, protocol, n_bootstrap=0)
+        for a, b in ((r.success, whole.success), (r.precision, whole.precision), (r.norm_precision, whole.norm_precision),
+                     (r.n_scored, whole.n_scored)):
+            assert np.array_equal(a, b)
+    lengths = np.array([5, 30, 2, 2, 50])
+    blocks = ope._blocks(lengths, 20)
+    assert blocks[0][0] == 0 and blocks[-1][1] == 5 and all(a[1] == b[0] for a, b in zip(blocks, blocks[1:]))

@@ -42,7 +42,7 @@ def stack_boxes(arrays: list[np.ndarray]) -> np.ndarray:
     return np.concatenate([a.T for a in arrays], axis=1).T
 
 
-def _first_frame(flags: np.ndarray, starts: np.ndarray) -> tuple[int, int]:
+def _first_flagged(flags: np.ndarray, starts: np.ndarray) -> tuple[int, int]:
     """``(sequence, 0-based frame)`` of the first true entry of per-frame ``flags``."""
     row = int(np.flatnonzero(flags)[0])
     seq = int(np.searchsorted(starts, row, side="right")) - 1
@@ -66,7 +66,7 @@ def _prepare(names: tuple[str, ...], preds: list[np.ndarray], g: np.ndarray, len
             bad = (np.isnan(raw[:, 0]) | np.isnan(raw[:, 1]) | np.isnan(raw[:, 2]) | np.isnan(raw[:, 3])
                    | (raw[:, 2] < 0) | (raw[:, 3] < 0))
         if bad.any():
-            seq, frame = _first_frame(bad, raw_starts)
+            seq, frame = _first_flagged(bad, raw_starts)
             raise ValueError(
                 f"sequence {names[seq]!r}: frame {frame + 1} prediction {raw[raw_starts[seq] + frame].tolist()} is NaN or "
                 f"has a negative size, which protocol {protocol.name!r} rejects (reject_predictions={protocol.reject_predictions})"
@@ -189,8 +189,8 @@ BLOCK = 8192  # frames per block of whole sequences: the block's temporaries sta
 
 
 def _blocks(lengths: np.ndarray, size: int = BLOCK) -> list[tuple[int, int]]:
-    """Consecutive ``[i, j)`` ranges of sequences holding about ``size`` frames each (a longer
-    sequence is a block of its own)."""
+    """Consecutive ``[i, j)`` ranges of whole sequences, each ending with the sequence in which the
+    next multiple of ``size`` frames falls (so a block holds at most ``size`` frames plus one sequence)."""
     ends = np.cumsum(lengths)
     cuts = np.unique(np.searchsorted(ends, np.arange(size, ends[-1], size), side="left") + 1)
     edges = [0, *cuts[cuts < len(lengths)].tolist(), len(lengths)]
