@@ -30,9 +30,9 @@ def synchronise(device: torch.device) -> None:
         torch.cuda.synchronize(device)
 
 
-def measure(name: str, h: int, w: int, device: torch.device, repeats: int) -> tuple[float, float]:
-    """(GMAC, median milliseconds) of one enhancer at ``h`` x ``w``."""
-    model = load_enhancer(name).to(device)
+def measure(name: str, h: int, w: int, device: torch.device, repeats: int, **options) -> tuple[float, float]:
+    """(GMAC, median milliseconds) of one enhancer (built with ``options``) at ``h`` x ``w``."""
+    model = load_enhancer(name, **options).to(device)
     x = torch.rand(1, 3, h, w, generator=torch.Generator().manual_seed(0)).mul_(0.3).to(device)
     with torch.no_grad():
         counter = FlopCounterMode(display=False)

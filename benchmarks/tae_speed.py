@@ -1,8 +1,8 @@
 """TAE speed: training crops/s, inference time per variant (288² crop, 1920x1080 frame), params, MACs.
 
 Run: ``OMP_NUM_THREADS=<cores> PYTHONPATH=src python benchmarks/tae_speed.py [--threads N] [--device cpu|cuda]``.
-MACs count every Conv2d and Linear multiply-accumulate (hooks), at the padded size; the
-element-wise curve maths (a few ops per pixel) is not included.
+Inference MACs and times come from ``enhancer_speed.measure`` (FlopCounterMode, FLOPs / 2, at
+the padded size; the element-wise curve maths is not counted).
 """
 
 from __future__ import annotations
@@ -14,55 +14,15 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from torch import nn
 
 from tae.data import Benchmark, Sequence, write_frame
-from tae.enhancers import load_enhancer, pad_to_multiple
+from enhancer_speed import measure
+from tae.enhancers import load_enhancer
 from tae.enhancers.tae import variant_options
 from tae.training import EnhancerDataModule, EnhancerModule
 
 VARIANTS = ("baseline", "ta", "ta_mc")
 REFERENCE_PARAMS = {"baseline": 243_030, "ta": 245_655, "ta_mc": 260_288}
-
-
-def count_macs(model: nn.Module, x: torch.Tensor) -> int:
-    """Multiply-accumulates of all Conv2d/Linear layers for one forward pass of ``x``."""
-    total = 0
-
-    def conv_hook(m: nn.Conv2d, _inp, out):
-        nonlocal total
-        total += out.numel() * (m.in_channels // m.groups) * m.kernel_size[0] * m.kernel_size[1]
-
-    def linear_hook(m: nn.Linear, _inp, out):
-        nonlocal total
-        total += out.numel() * m.in_features
-
-    hooks = [
-        m.register_forward_hook(conv_hook if isinstance(m, nn.Conv2d) else linear_hook)
-        for m in model.modules()
-        if isinstance(m, (nn.Conv2d, nn.Linear))
-    ]
-    with torch.no_grad():
-        model(x)
-    for h in hooks:
-        h.remove()
-    return total
-
-
-def time_forward(model: nn.Module, x: torch.Tensor, repeats: int, device: str) -> float:
-    """Median seconds per forward pass (after one warm-up)."""
-    times = []
-    with torch.no_grad():
-        model(x)
-        for _ in range(repeats):
-            if device == "cuda":
-                torch.cuda.synchronize()
-            t = time.perf_counter()
-            model(x)
-            if device == "cuda":
-                torch.cuda.synchronize()
-            times.append(time.perf_counter() - t)
-    return float(np.median(times))
 
 
 def synthetic_benchmark(root: Path, n_seq: int = 4, frames: int = 20, size: tuple[int, int] = (640, 360)) -> Benchmark:
@@ -134,16 +94,15 @@ def main() -> None:
     print(f"device {args.device}, torch threads {args.threads}, torch {torch.__version__}")
     print("| variant | params | reference | GMAC 256² | GMAC 288² | GMAC 1920x1080 | ms 288² | fps 288² | ms 1920x1080 |")
     print("|---|---|---|---|---|---|---|---|---|")
+    device = torch.device(args.device)
     for variant in VARIANTS:
-        model = load_enhancer("tae", **variant_options(variant)).to(args.device).eval()
-        macs = {}
-        for h, w in [(256, 256), (288, 288), (1080, 1920)]:
-            x = pad_to_multiple(torch.rand(1, 3, h, w, device=args.device), model.pad_multiple)
-            macs[(h, w)] = count_macs(model, x) / 1e9
-        crop = time_forward(model, torch.rand(1, 3, 288, 288, device=args.device), args.repeats, args.device)
-        frame = time_forward(model, torch.rand(1, 3, 1080, 1920, device=args.device), max(1, args.repeats // 2), args.device)
-        print(f"| {variant} | {model.param_count:,} | {REFERENCE_PARAMS[variant]:,} | {macs[(256, 256)]:.2f} | "
-              f"{macs[(288, 288)]:.2f} | {macs[(1080, 1920)]:.1f} | {crop * 1e3:.1f} | {1 / crop:.1f} | {frame * 1e3:.0f} |")
+        options = variant_options(variant)
+        params = load_enhancer("tae", **options).param_count
+        gmac256, _ = measure("tae", 256, 256, device, 1, **options)
+        gmac288, crop = measure("tae", 288, 288, device, args.repeats, **options)
+        gmac_frame, frame = measure("tae", 1080, 1920, device, max(1, args.repeats // 2), **options)
+        print(f"| {variant} | {params:,} | {REFERENCE_PARAMS[variant]:,} | {gmac256:.2f} | {gmac288:.2f} | "
+              f"{gmac_frame:.1f} | {crop:.1f} | {1e3 / crop:.1f} | {frame:.0f} |")
     data = data_throughput(10, args.train_batch, args.train_crop, args.workers)
     print(f"data pipeline alone ({args.workers} workers, {args.train_crop}² crops): {data:.0f} crops/s")
     rate = training_throughput(args.train_steps, args.train_batch, args.train_crop, args.workers, args.device)
