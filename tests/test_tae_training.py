@@ -121,6 +121,7 @@ def _cfg(tmp_path: Path, toy: Path, *overrides: str):
             "train.data.frame_stride=2",
             "train.data.val_fraction=0.34",
             "train.data.val_frame_stride=2",
+            "train.data.samples_per_epoch=null",
             "train.grid_samples=2",
             "trainer.enable_progress_bar=false",
             *overrides,
