@@ -132,6 +132,7 @@ enhance:
   batch_size: 1
   force: false
   label: null
+  mlflow: true
 evaluation:
   protocol: v4r
   rules: {}

@@ -32,7 +32,11 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--pipeline", help="a pipelines/<name> folder: compose with its compose.yaml overrides "
                         "(plus any given here) into <folder>/params.yaml")
     parser.add_argument("--check", action="store_true", help="only check that the file is up to date (exit 1 if not)")
+    parser.add_argument("--all", action="store_true", help="rewrite params.yaml and every pipelines/*/params.yaml")
     args = parser.parse_args(argv)
+    if args.all:
+        targets = [[]] + [["--pipeline", str(p.parent)] for p in sorted(Path("pipelines").glob(f"*/{PIPELINE_OVERRIDES}"))]
+        return max(main(t + (["--check"] if args.check else [])) for t in targets)
     overrides = list(args.overrides)
     out = Path(args.out)
     if args.pipeline:
