@@ -15,15 +15,15 @@ defaults:
   - _self_
 
 enhancers:
-  ruas: {weights: "${paths.models}/ruas/best.ckpt"}
-  pairlie: {weights: "${paths.models}/pairlie/best.ckpt"}
-  sci: {weights: "${paths.models}/sci/best.ckpt"}
-  ldenhancer: {weights: "${paths.models}/ldenhancer/best.ckpt"}
-  sct: {weights: "${paths.models}/sct/best.ckpt"}
-  darklighter: {weights: "${paths.models}/darklighter/best.ckpt"}
-  highlightnet: {weights: "${paths.models}/highlightnet/best.ckpt"}
-  hvi_cidnet: {weights: "${paths.models}/hvi_cidnet/best.ckpt"}
-  darkir: {weights: "${paths.models}/darkir/best.ckpt"}
+  ruas: {weights: "${paths.models}/ruas/best.ckpt", options_from_checkpoint: true}
+  pairlie: {weights: "${paths.models}/pairlie/best.ckpt", options_from_checkpoint: true}
+  sci: {weights: "${paths.models}/sci/best.ckpt", options_from_checkpoint: true}
+  ldenhancer: {weights: "${paths.models}/ldenhancer/best.ckpt", options_from_checkpoint: true}
+  sct: {weights: "${paths.models}/sct/best.ckpt", options_from_checkpoint: true}
+  darklighter: {weights: "${paths.models}/darklighter/best.ckpt", options_from_checkpoint: true}
+  highlightnet: {weights: "${paths.models}/highlightnet/best.ckpt", options_from_checkpoint: true}
+  hvi_cidnet: {weights: "${paths.models}/hvi_cidnet/best.ckpt", options_from_checkpoint: true}
+  darkir: {weights: "${paths.models}/darkir/best.ckpt", options_from_checkpoint: true}
 
 pipeline:
   trained_enhancers: [ruas, pairlie, sci, ldenhancer, sct, darklighter, highlightnet, hvi_cidnet, darkir]

@@ -5,12 +5,10 @@
 # (`tae <stage> --params params.yaml enhancer=tae` picks `enhancers.tae`).
 defaults:
   - /dataset@datasets.synth: synth
-  - /enhancer@models.tae: tae
   - /enhancer@enhancers.none: none
   - /enhancer@enhancers.gamma: gamma
   - /enhancer@enhancers.clahe: clahe
   - /enhancer@enhancers.zero_dce_pp: zero_dce_pp
-  - /enhancer@enhancers.tae: tae
   - /tracker@trackers.kcf: kcf
   - /tracker@trackers.csrt: csrt
   - /tracker@trackers.mosse: mosse
@@ -20,12 +18,20 @@ datasets:
   synth:
     root: ${paths.prepared}/synth/frames   # inside the prepare stage's output, so DVC tracks it
 
-# Trained enhancers load the checkpoints the pipeline trains.
+# TAE as `tae train` trains it: `model` (so `dvc exp run -S model.target_aware=false` retrains it).
+models:
+  tae: ${model}
+
+# Trained enhancers load the checkpoints the pipeline trains, with the options they were trained with.
 enhancers:
   zero_dce_pp:
     weights: ${paths.models}/zero_dce_pp/best.ckpt
+    options_from_checkpoint: true
   tae:
+    _target_: tae.enhancers.load_enhancer
+    name: tae
     weights: ${paths.models}/tae/best.ckpt
+    options_from_checkpoint: true
 
 pipeline:
   benchmarks: [synth]          # prepared, enhanced, tracked and scored

@@ -218,6 +218,61 @@ datasets:
     format: uavdark135
     root: data/raw/UAVDark135
     sequences: null
+enhancers:
+  none:
+    _target_: tae.enhancers.load_enhancer
+    name: none
+    weights: null
+  gamma:
+    _target_: tae.enhancers.load_enhancer
+    name: gamma
+    weights: null
+    gamma: 0.5
+  clahe:
+    _target_: tae.enhancers.load_enhancer
+    name: clahe
+    weights: null
+    clip_limit: 2.0
+    tile_grid: 8
+    space: lab
+  zero_dce_pp:
+    _target_: tae.enhancers.load_enhancer
+    name: zero_dce_pp
+    weights: models/zero_dce_pp/best.ckpt
+    scale_factor: 12
+    train_scale_factor: 1
+    options_from_checkpoint: true
+  tae:
+    _target_: tae.enhancers.load_enhancer
+    name: tae
+    weights: models/tae/best.ckpt
+    options_from_checkpoint: true
+trackers:
+  kcf:
+    _target_: tae.trackers.make_tracker
+    name: kcf
+    api: legacy
+    seed: 0
+  csrt:
+    _target_: tae.trackers.make_tracker
+    name: csrt
+    api: legacy
+    seed: 0
+  mosse:
+    _target_: tae.trackers.make_tracker
+    name: mosse
+    api: legacy
+    seed: 0
+  medianflow:
+    _target_: tae.trackers.make_tracker
+    name: medianflow
+    api: legacy
+    seed: 0
+  mil:
+    _target_: tae.trackers.make_tracker
+    name: mil
+    api: legacy
+    seed: 0
 models:
   tae:
     _target_: tae.enhancers.load_enhancer
@@ -252,88 +307,6 @@ models:
     exp_patch: 16
     exp_level: 0.6
     tv_on: mask
-enhancers:
-  none:
-    _target_: tae.enhancers.load_enhancer
-    name: none
-    weights: null
-  gamma:
-    _target_: tae.enhancers.load_enhancer
-    name: gamma
-    weights: null
-    gamma: 0.5
-  clahe:
-    _target_: tae.enhancers.load_enhancer
-    name: clahe
-    weights: null
-    clip_limit: 2.0
-    tile_grid: 8
-    space: lab
-  zero_dce_pp:
-    _target_: tae.enhancers.load_enhancer
-    name: zero_dce_pp
-    weights: models/zero_dce_pp/best.ckpt
-    scale_factor: 12
-    train_scale_factor: 1
-  tae:
-    _target_: tae.enhancers.load_enhancer
-    name: tae
-    weights: models/tae/best.ckpt
-    target_aware: true
-    multi_curve: true
-    enc_channels:
-    - 16
-    - 32
-    - 48
-    - 64
-    - 64
-    decoder_channels: 32
-    feat_channels: 16
-    mask_hidden: 32
-    alpha_range:
-    - 0.05
-    - 0.95
-    alpha_init: 0.25
-    gamma_eps: 0.001
-    log_k: 10.0
-    sig_k: 10.0
-    sig_center: 0.5
-    gpp_input: 64
-    gpp_bias_init: null
-    lambda_loc: 1.0
-    lambda_exp: 1.0
-    lambda_col: 0.2
-    lambda_tv: 0.1
-    lambda_spa: 0.0
-    exp_patch: 16
-    exp_level: 0.6
-    tv_on: mask
-trackers:
-  kcf:
-    _target_: tae.trackers.make_tracker
-    name: kcf
-    api: legacy
-    seed: 0
-  csrt:
-    _target_: tae.trackers.make_tracker
-    name: csrt
-    api: legacy
-    seed: 0
-  mosse:
-    _target_: tae.trackers.make_tracker
-    name: mosse
-    api: legacy
-    seed: 0
-  medianflow:
-    _target_: tae.trackers.make_tracker
-    name: medianflow
-    api: legacy
-    seed: 0
-  mil:
-    _target_: tae.trackers.make_tracker
-    name: mil
-    api: legacy
-    seed: 0
 pipeline:
   benchmarks:
   - synth

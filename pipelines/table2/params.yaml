@@ -198,6 +198,127 @@ datasets:
     preset: default
     seed: 0
     n_jobs: 2
+enhancers:
+  none:
+    _target_: tae.enhancers.load_enhancer
+    name: none
+    weights: null
+  gamma:
+    _target_: tae.enhancers.load_enhancer
+    name: gamma
+    weights: null
+    gamma: 0.5
+  clahe:
+    _target_: tae.enhancers.load_enhancer
+    name: clahe
+    weights: null
+    clip_limit: 2.0
+    tile_grid: 8
+    space: lab
+  zero_dce_pp:
+    _target_: tae.enhancers.load_enhancer
+    name: zero_dce_pp
+    weights: models/zero_dce_pp/best.ckpt
+    scale_factor: 12
+    train_scale_factor: 1
+    options_from_checkpoint: true
+  tae:
+    _target_: tae.enhancers.load_enhancer
+    name: tae
+    weights: models/tae/best.ckpt
+    options_from_checkpoint: true
+  ruas:
+    _target_: tae.enhancers.load_enhancer
+    name: ruas
+    weights: models/ruas/best.ckpt
+    variant: lol
+    ycbcr_quirk: true
+    options_from_checkpoint: true
+  pairlie:
+    _target_: tae.enhancers.load_enhancer
+    name: pairlie
+    weights: models/pairlie/best.ckpt
+    exponent: 0.2
+    options_from_checkpoint: true
+  sci:
+    _target_: tae.enhancers.load_enhancer
+    name: sci
+    weights: models/sci/best.ckpt
+    stages: 3
+    ycbcr_quirk: true
+    options_from_checkpoint: true
+  ldenhancer:
+    _target_: tae.enhancers.load_enhancer
+    name: ldenhancer
+    weights: models/ldenhancer/best.ckpt
+    pad_multiple: 16
+    seed: 0
+    options_from_checkpoint: true
+  sct:
+    _target_: tae.enhancers.load_enhancer
+    name: sct
+    weights: models/sct/best.ckpt
+    perceptual_weights: null
+    perceptual_seed: 0
+    options_from_checkpoint: true
+  darklighter:
+    _target_: tae.enhancers.load_enhancer
+    name: darklighter
+    weights: models/darklighter/best.ckpt
+    perceptual: structure
+    vgg16_weights: null
+    structure_weight: 1.0
+    seed: 0
+    options_from_checkpoint: true
+  highlightnet:
+    _target_: tae.enhancers.load_enhancer
+    name: highlightnet
+    weights: models/highlightnet/best.ckpt
+    fix_global_grad: false
+    seed: 0
+    options_from_checkpoint: true
+  hvi_cidnet:
+    _target_: tae.enhancers.load_enhancer
+    name: hvi_cidnet
+    weights: models/hvi_cidnet/best.ckpt
+    gated: false
+    alpha_s: 1.3
+    gated2: true
+    alpha: 1.0
+    gamma: 1.0
+    hvi_weight: 1.0
+    train_gamma_range: null
+    train_seed: 0
+    perceptual_weights: null
+    perceptual_seed: 0
+    options_from_checkpoint: true
+  darkir:
+    _target_: tae.enhancers.load_enhancer
+    name: darkir
+    weights: models/darkir/best.ckpt
+    width: 32
+    resize_large: false
+    perceptual_weights: null
+    perceptual_seed: 0
+    frequency_weight: 0.0
+    side_loss_weight: 0.0
+    options_from_checkpoint: true
+trackers:
+  kcf:
+    _target_: tae.trackers.make_tracker
+    name: kcf
+    api: legacy
+    seed: 0
+  csrt:
+    _target_: tae.trackers.make_tracker
+    name: csrt
+    api: legacy
+    seed: 0
+  mosse:
+    _target_: tae.trackers.make_tracker
+    name: mosse
+    api: legacy
+    seed: 0
 models:
   tae:
     _target_: tae.enhancers.load_enhancer
@@ -232,145 +353,6 @@ models:
     exp_patch: 16
     exp_level: 0.6
     tv_on: mask
-enhancers:
-  none:
-    _target_: tae.enhancers.load_enhancer
-    name: none
-    weights: null
-  gamma:
-    _target_: tae.enhancers.load_enhancer
-    name: gamma
-    weights: null
-    gamma: 0.5
-  clahe:
-    _target_: tae.enhancers.load_enhancer
-    name: clahe
-    weights: null
-    clip_limit: 2.0
-    tile_grid: 8
-    space: lab
-  zero_dce_pp:
-    _target_: tae.enhancers.load_enhancer
-    name: zero_dce_pp
-    weights: models/zero_dce_pp/best.ckpt
-    scale_factor: 12
-    train_scale_factor: 1
-  tae:
-    _target_: tae.enhancers.load_enhancer
-    name: tae
-    weights: models/tae/best.ckpt
-    target_aware: true
-    multi_curve: true
-    enc_channels:
-    - 16
-    - 32
-    - 48
-    - 64
-    - 64
-    decoder_channels: 32
-    feat_channels: 16
-    mask_hidden: 32
-    alpha_range:
-    - 0.05
-    - 0.95
-    alpha_init: 0.25
-    gamma_eps: 0.001
-    log_k: 10.0
-    sig_k: 10.0
-    sig_center: 0.5
-    gpp_input: 64
-    gpp_bias_init: null
-    lambda_loc: 1.0
-    lambda_exp: 1.0
-    lambda_col: 0.2
-    lambda_tv: 0.1
-    lambda_spa: 0.0
-    exp_patch: 16
-    exp_level: 0.6
-    tv_on: mask
-  ruas:
-    _target_: tae.enhancers.load_enhancer
-    name: ruas
-    weights: models/ruas/best.ckpt
-    variant: lol
-    ycbcr_quirk: true
-  pairlie:
-    _target_: tae.enhancers.load_enhancer
-    name: pairlie
-    weights: models/pairlie/best.ckpt
-    exponent: 0.2
-  sci:
-    _target_: tae.enhancers.load_enhancer
-    name: sci
-    weights: models/sci/best.ckpt
-    stages: 3
-    ycbcr_quirk: true
-  ldenhancer:
-    _target_: tae.enhancers.load_enhancer
-    name: ldenhancer
-    weights: models/ldenhancer/best.ckpt
-    pad_multiple: 16
-    seed: 0
-  sct:
-    _target_: tae.enhancers.load_enhancer
-    name: sct
-    weights: models/sct/best.ckpt
-    perceptual_weights: null
-    perceptual_seed: 0
-  darklighter:
-    _target_: tae.enhancers.load_enhancer
-    name: darklighter
-    weights: models/darklighter/best.ckpt
-    perceptual: structure
-    vgg16_weights: null
-    structure_weight: 1.0
-    seed: 0
-  highlightnet:
-    _target_: tae.enhancers.load_enhancer
-    name: highlightnet
-    weights: models/highlightnet/best.ckpt
-    fix_global_grad: false
-    seed: 0
-  hvi_cidnet:
-    _target_: tae.enhancers.load_enhancer
-    name: hvi_cidnet
-    weights: models/hvi_cidnet/best.ckpt
-    gated: false
-    alpha_s: 1.3
-    gated2: true
-    alpha: 1.0
-    gamma: 1.0
-    hvi_weight: 1.0
-    train_gamma_range: null
-    train_seed: 0
-    perceptual_weights: null
-    perceptual_seed: 0
-  darkir:
-    _target_: tae.enhancers.load_enhancer
-    name: darkir
-    weights: models/darkir/best.ckpt
-    width: 32
-    resize_large: false
-    perceptual_weights: null
-    perceptual_seed: 0
-    frequency_weight: 0.0
-    side_loss_weight: 0.0
-trackers:
-  kcf:
-    _target_: tae.trackers.make_tracker
-    name: kcf
-    api: legacy
-    seed: 0
-  csrt:
-    _target_: tae.trackers.make_tracker
-    name: csrt
-    api: legacy
-    seed: 0
-  mosse:
-    _target_: tae.trackers.make_tracker
-    name: mosse
-    api: legacy
-    seed: 0
 pipeline:
   benchmarks:
   - synth

@@ -151,13 +151,36 @@ def load_state_strict(module: nn.Module, state: Mapping[str, torch.Tensor], sour
     module.load_state_dict(dict(state), strict=True)
 
 
-def load_enhancer(name: str, weights: str | Path | None = None, **options: Any) -> Enhancer:
-    """Build the registered enhancer ``name`` with ``options``; load ``weights`` strictly if given."""
+def checkpoint_options(path: str | Path, name: str) -> dict[str, Any]:
+    """The enhancer options a ``tae train`` / ``tae train-enhancer`` checkpoint was trained with."""
+    try:
+        obj = torch.load(Path(path), map_location="cpu", weights_only=True)
+    except Exception as err:
+        raise CheckpointError(f"{path}: cannot read as a PyTorch checkpoint ({type(err).__name__}: {err})") from None
+    model = (obj.get("hyper_parameters") or {}).get("model") if isinstance(obj, Mapping) else None
+    if not isinstance(model, Mapping):
+        raise CheckpointError(f"{path}: holds no training options (hyper_parameters.model); it is not a checkpoint "
+                              "written by `tae train` or `tae train-enhancer`, so give the options explicitly")
+    if model.get("name", name) != name:
+        raise CheckpointError(f"{path}: was trained for enhancer {model.get('name')!r}, not {name!r}")
+    return {k: v for k, v in model.items() if k not in ("_target_", "name", "weights")}
+
+
+def load_enhancer(
+    name: str, weights: str | Path | None = None, options_from_checkpoint: bool = False, **options: Any
+) -> Enhancer:
+    """Build the registered enhancer ``name`` with ``options``; load ``weights`` strictly if given.
+
+    With ``options_from_checkpoint`` a checkpoint of ours also supplies the options it was
+    trained with (explicit ``options`` still win), so a pipeline names only the file.
+    """
     from tae.enhancers import discover
 
     discover()
     if name not in ENHANCERS:
         raise KeyError(f"unknown enhancer {name!r}; registered: {', '.join(sorted(ENHANCERS))}")
+    if options_from_checkpoint and weights is not None:
+        options = {**checkpoint_options(weights, name), **options}
     enhancer = ENHANCERS[name](**options)
     if weights is not None:
         state = read_checkpoint(weights)
