@@ -109,3 +109,19 @@ def test_mlflow_has_every_stage_and_metric(tiny_study):
     assert any(k.startswith("train/") for k in metrics) and any(k.startswith("val/") for k in metrics)
     tagged = [r for r in children if r.data.tags.get("enhancer") == "tae" and r.data.tags.get("tracker") == "kcf"]
     assert tagged and all(r.data.tags.get("benchmark") == "synth" and r.data.tags.get("git_sha") for r in tagged)
+
+
+@pytest.mark.slow
+def test_dvc_exp_run_with_a_hydra_override(tmp_path):
+    """`dvc exp run -S` composes conf/ with the override (Hydra composition on) and reruns what it affects."""
+    repo = copy_repository(tmp_path / "repo")
+    env = _env(repo)
+    sets = [arg for o in [*TINY, "model.target_aware=false"] for arg in ("-S", o)]
+    _run(["dvc", "exp", "run", "--name", "no-ta", *sets], repo, env)
+    shown = json.loads(_run(["dvc", "exp", "show", "--json"], repo, env).stdout)
+    experiments = [e for rev in shown for e in (rev.get("experiments") or [])]
+    names = {run.get("name") for e in experiments for run in (e.get("revs") or [])} | {e.get("name") for e in experiments}
+    assert "no-ta" in names, shown
+    assert json.loads((repo / "metrics" / "train" / "tae.json").read_text())["variant"] == "mc"
+    params = (repo / "params.yaml").read_text()
+    assert "target_aware: false" in params
