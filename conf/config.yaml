@@ -19,7 +19,9 @@ defaults:
   - optional local: default
 
 seed: 0
-resume: false   # `tae train resume=true`: continue from ${train.out_dir}/last.ckpt
+resume: false
+mlflow:
+  enabled: true   # prepare, evaluate and report log to MLflow (train/enhance/track have their own switch)   # `tae train resume=true`: continue from ${train.out_dir}/last.ckpt
 
 paths:
   data: data

@@ -64,10 +64,13 @@ def test_track_writes_scorable_results_and_resumes_after_a_kill(tmp_path, bench,
     assert forced.ran == ["seq0", "seq1", "seq2"] and _texts(out) == first
     import mlflow
 
-    (logged,) = mlflow.search_runs(search_all_experiments=True, output_format="list")
+    runs = mlflow.search_runs(search_all_experiments=True, output_format="list")
+    (logged,) = [r for r in runs if r.data.tags.get("tae.kind") != "pipeline"]
+    (parent,) = [r for r in runs if r.data.tags.get("tae.kind") == "pipeline"]
+    assert logged.data.tags["mlflow.parentRunId"] == parent.info.run_id
     assert logged.data.metrics["track/tiny/kcf/none/fps_tracker"] == pytest.approx(
         json.loads((out / "summary.json").read_text())["fps_tracker"])
-    assert logged.data.tags["tracker"] == "kcf" and logged.data.tags["stage"] == "track"
+    assert logged.data.tags["tracker"] == "kcf" and logged.data.tags["dvc_stage"] == "track"
     changed = track.run(compose(_argv(tmp_path, "tracker=kcf", "tracker.api=new")))  # other settings: redone
     assert changed.ran == ["seq0", "seq1", "seq2"] and not changed.skipped
 

@@ -1,5 +1,7 @@
 seed: 0
 resume: false
+mlflow:
+  enabled: true
 paths:
   data: data
   prepared: data/prepared

@@ -87,16 +87,10 @@ def failing_stage_main(run: Callable[[DictConfig], Any], argv: list[str], prog: 
 
 def log_to_mlflow(stage: str, tags: dict[str, str], params: dict[str, Any], metrics: dict[str, float | None],
                   artifact: Path | None = None) -> None:
-    """One MLflow run for a stage invocation: tags, flat params, finite metrics, an artifact."""
-    import mlflow
+    """One MLflow child run of the pipeline's parent run for a stage invocation."""
+    from tae.tracking import stage_run
 
-    from tae.tracking import ensure_experiment, run_tags, tracking_uri
-
-    uri = tracking_uri()
-    mlflow.set_tracking_uri(uri)
-    with mlflow.start_run(experiment_id=ensure_experiment(uri=uri), run_name=f"{stage}/" + "/".join(tags.values()),
-                          tags=run_tags(stage=stage, **tags)):
-        mlflow.log_params({k: str(v)[:500] for k, v in params.items()})
-        mlflow.log_metrics({k: float(v) for k, v in metrics.items() if v is not None})
-        if artifact is not None and artifact.is_file():
-            mlflow.log_artifact(str(artifact))
+    with stage_run(stage, params, tags, run_name=f"{stage}/" + "/".join(tags.values())) as run:
+        run.log_metrics({k: v for k, v in metrics.items() if v is not None})
+        if artifact is not None:
+            run.log_artifact(artifact)

@@ -48,7 +48,7 @@ def run(cfg: DictConfig) -> dict:
         cells = {f"{c.tracker}/{c.enhancer}": r for c, r in scored.items() if c.benchmark == bench}
         for curve in CURVES:
             write_curve_csv(cells, plots / str(bench) / f"{curve}.csv", curve, layout="long")
-    for cell in sorted(scored):
+    for cell in sorted(scored) if cfg.get("mlflow", {}).get("enabled", True) else []:
         with stage_run("evaluate", {"evaluation": dict(cfg.evaluation)}, _tags(cfg, cell), run_name=f"evaluate/{cell.key}") as run:
             leaf = tree["ope"][cell.benchmark][cell.tracker][cell.enhancer]
             run.log_metrics({f"ope/{cell.key}/{k}": v for k, v in leaf.items()})

@@ -91,6 +91,14 @@ def run(cfg: DictConfig) -> Path:
     write_index(benchmark, out_dir / "index.json", root=root_text)
     write_text_atomic(out_dir / "report.md", validation_report(benchmark, fmt, root_text, report))
     frames = sum(len(s) for s in benchmark)
+    if cfg.get("mlflow", {}).get("enabled", False):
+        from tae.stages._runtime import log_to_mlflow
+
+        missing_boxes = sum(int((~np.isfinite(s.gt).all(axis=1)).sum()) for s in benchmark)
+        log_to_mlflow("prepare", {"benchmark": name}, {"format": fmt, "root": root_text, **dataset},
+                      {f"prepare/{name}/sequences": len(benchmark), f"prepare/{name}/frames": frames,
+                       f"prepare/{name}/boxes_missing": missing_boxes, f"prepare/{name}/warnings": len(report.warnings)},
+                      out_dir / "report.md")
     print(
         f"prepared {name}: {len(benchmark)} sequences, {frames} frames, {len(report.warnings)} warnings "
         f"-> {out_dir / 'index.json'} (report: {out_dir / 'report.md'})"

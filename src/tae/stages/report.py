@@ -104,10 +104,15 @@ def run(cfg: DictConfig) -> Path:
         speed_parts.append(f"**Speed on {bench}**\n\n" + speed_markdown(rows, list(pipeline.trackers)))
     write_text_atomic(out / "speed.md", "\n".join(speed_parts))
     write_text_atomic(out / "results.md", _results_summary(cfg, md_parts, speed_parts))
-    with stage_run("report", {"report": OmegaConf.to_container(report, resolve=True)}, {"variant": "report"}) as run:
-        run.log_artifact(out, "reports")
+    if cfg.get("mlflow", {}).get("enabled", True):
+        _log_report(report, out)
     print(f"tae report: wrote {out}")
     return out
+
+
+def _log_report(report: DictConfig, out: Path) -> None:
+    with stage_run("report", {"report": OmegaConf.to_container(report, resolve=True)}, {"variant": "report"}) as run:
+        run.log_artifact(out, "reports")
 
 
 def _boxes(scored, cell: Cell, cfg: DictConfig, sequence: str) -> np.ndarray:
