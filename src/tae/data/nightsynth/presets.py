@@ -5,22 +5,10 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
-# DarkSOT attribute order (README Table 1 and the Fig. 5 axis; reference/datasets.md §1.4).
-ATTRIBUTE_NAMES: tuple[str, ...] = ("ARC", "BC", "CR", "TFD", "FOC", "IV", "LR", "OV", "POC", "SOB", "SV", "AV")
+from tae.data.darksot_spec import DARKSOT_ATTRIBUTES, DARKSOT_CLASSES, DARKSOT_COUNTS
 
-# DarkSOT train/test counts per class (reference/datasets.md §1.3), in the README's class order.
-DARKSOT_COUNTS: dict[str, tuple[int, int]] = {
-    "People": (32, 11),
-    "Tricycle": (6, 4),
-    "Bicycle": (12, 5),
-    "Bus": (16, 7),
-    "Truck": (33, 11),
-    "Awning-tricycle": (14, 7),
-    "Motor": (21, 8),
-    "Car": (46, 18),
-    "Van": (12, 5),
-}
-CATEGORIES: tuple[str, ...] = tuple(DARKSOT_COUNTS)
+ATTRIBUTE_NAMES = DARKSOT_ATTRIBUTES
+CATEGORIES = DARKSOT_CLASSES
 
 
 @dataclass(frozen=True)

@@ -14,27 +14,14 @@ from collections.abc import Mapping, Sequence as SequenceOf
 from dataclasses import replace
 from pathlib import Path
 
+from tae.data.darksot_spec import DARKSOT_ATTRIBUTES, DARKSOT_CLASSES, DARKSOT_COUNTS, DARKSOT_SPLITS
 from tae.data.readers.common import data_warning, resolve_file
 from tae.data.readers.layout import read_layout
 from tae.data.sequence import Benchmark
 from tae.errors import DataFormatError
 
-DARKSOT_CLASSES = ("People", "Tricycle", "Bicycle", "Bus", "Truck", "Awning-tricycle", "Motor", "Car", "Van")
-DARKSOT_ATTRIBUTES = ("ARC", "BC", "CR", "TFD", "FOC", "IV", "LR", "OV", "POC", "SOB", "SV", "AV")
-
-# (train, test) sequences per class, read from the README's Fig. 5 (5testtrain.png).
-PUBLISHED_COUNTS = {
-    "Car": (46, 18),
-    "Truck": (33, 11),
-    "People": (32, 11),
-    "Motor": (21, 8),
-    "Bus": (16, 7),
-    "Awning-tricycle": (14, 7),
-    "Van": (12, 5),
-    "Bicycle": (12, 5),
-    "Tricycle": (6, 4),
-}
-PUBLISHED_SPLITS = {"train": 192, "test": 76}
+PUBLISHED_COUNTS = DARKSOT_COUNTS
+PUBLISHED_SPLITS = DARKSOT_SPLITS
 
 # The README's abstract names two classes differently from its class list.
 _ALIASES = {"pedestrian": "People", "motorcycle": "Motor", "awning_tricycle": "Awning-tricycle"}
