@@ -5,6 +5,7 @@ defaults:
   - model: tae
   - trainer: cpu
   - train: default
+  - train_enhancer: default
   - export: default
   - enhancer: none
   - tracker: csrt

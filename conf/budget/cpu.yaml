@@ -13,3 +13,9 @@ train:
     cache_frames: 256
   optim:
     lr: 1.0e-3
+# `tae train-enhancer`: the baselines keep their published optimiser but train on the same budget.
+train_enhancer:
+  epochs: ${train.epochs}
+  batch_size: ${train.batch_size}
+  data:
+    crop_size: ${train.data.crop_size}

@@ -13,9 +13,12 @@ from omegaconf import DictConfig, OmegaConf
 from tae.data import load_index, write_json_atomic
 from tae.enhancers import Enhancer, load_enhancer
 from tae.tracking import ensure_experiment, parent_run_id, pipeline_key, project_root, run_tags, tracking_uri
-from tae.training import EnhancerDataModule, EnhancerModule, MlflowConfig, fit
+from tae.training import EnhancerDataModule, EnhancerModule, MlflowConfig, SampleDataModule, fit
+from tae.training.data import MissingInputError
+from tae.training.paired import PairedFolderDataModule
 
 DEFAULT_BENCHMARK = "nightsynth"
+CROP_KEYS = ("sample_mode", "crop_size", "context", "scale_jitter", "shift_jitter", "hflip")
 
 
 def benchmark_index(cfg: DictConfig) -> Path:
@@ -58,48 +61,73 @@ def variant_name(model_cfg: DictConfig) -> str:
     return {(False, False): "baseline", (True, False): "ta", (False, True): "mc", (True, True): "ta_mc"}[(ta, mc)]
 
 
-def run(cfg: DictConfig) -> dict[str, Any]:
-    """Train from ``cfg.model`` / ``cfg.train`` / ``cfg.trainer``; write checkpoints and metrics."""
-    tcfg = cfg.train
+def build_datamodule(tcfg: DictConfig, cfg: DictConfig, modalities: tuple[str, ...]) -> tuple[SampleDataModule, str]:
+    """Crops from the benchmark's ``train.split`` (or, with ``tcfg.paired_root``, a LOL-layout
+    folder) carrying ``modalities``; returns the data module and the data's name."""
+    data: dict[str, Any] = OmegaConf.to_container(tcfg.data, resolve=True)  # type: ignore[assignment]
+    crop = {k: data.pop(k) for k in CROP_KEYS if k in data}
+    common = {"batch_size": int(tcfg.batch_size), "num_workers": int(tcfg.num_workers), "seed": int(tcfg.seed)}
+    paired_root = tcfg.get("paired_root")
+    if paired_root:
+        kept = {k: data[k] for k in ("val_fraction", "samples_per_epoch", "cache_frames") if k in data}
+        if crop.get("sample_mode", "search_crop") == "search_crop":
+            crop["sample_mode"] = "random_crop"
+        return PairedFolderDataModule(paired_root, modalities, crop=crop, **kept, **common), Path(paired_root).name
+    benchmark = load_index(benchmark_index(cfg))
+    try:
+        datamodule = EnhancerDataModule(benchmark, modalities=modalities, crop=crop, split=tcfg.split, **data, **common)
+    except MissingInputError as err:
+        raise SystemExit(
+            f"{err}. NightSynth renders every training input (train.benchmark=nightsynth / dataset=synth); "
+            "for real paired data give a LOL-layout folder with one sub-folder per input "
+            "(train_enhancer.paired_root=/data/LOL with low/ and high/)"
+        ) from None
+    return datamodule, benchmark.name
+
+
+def train_model(
+    cfg: DictConfig, model_cfg: DictConfig, tcfg: DictConfig, *, variant: str, stage: str
+) -> dict[str, Any]:
+    """Train the enhancer of ``model_cfg`` with the ``train``-shaped settings ``tcfg`` (plus
+    ``cfg.trainer``, ``cfg.paths``): checkpoints under ``tcfg.out_dir``, metrics to
+    ``tcfg.metrics_file``, MLflow run ``tcfg.run_name`` tagged ``variant`` and ``dvc_stage=stage``."""
     trainer_options: dict[str, Any] = OmegaConf.to_container(cfg.trainer, resolve=True)  # type: ignore[assignment]
     _refuse_ddp_in_multirun(str(trainer_options.get("strategy", "auto")))
-    benchmark = load_index(benchmark_index(cfg))
+    if tcfg.get("steps"):
+        trainer_options["max_steps"] = int(tcfg.steps)
+    epochs = int(tcfg.epochs) if tcfg.get("epochs") is not None else -1  # -1: steps alone bound the run
     L.seed_everything(int(tcfg.seed), workers=True)  # the initial weights come from the seed too
-    enhancer = build_enhancer(cfg.model)
-    data = OmegaConf.to_container(tcfg.data, resolve=True)
-    crop_keys = ("sample_mode", "crop_size", "context", "scale_jitter", "shift_jitter", "hflip")
-    datamodule = EnhancerDataModule(
-        benchmark,
-        modalities=enhancer.training_inputs,
-        crop={k: data.pop(k) for k in crop_keys if k in data},
-        split=tcfg.split,
-        batch_size=int(tcfg.batch_size),
-        num_workers=int(tcfg.num_workers),
-        seed=int(tcfg.seed),
-        **data,
-    )
+    enhancer = build_enhancer(model_cfg)
+    if not enhancer.trainable:
+        raise SystemExit(f"tae {stage}: enhancer {enhancer.name!r} has no trainable parameters (nothing to train)")
+    datamodule, data_name = build_datamodule(tcfg, cfg, tuple(enhancer.training_inputs))
     hparams = {
-        "model": OmegaConf.to_container(cfg.model, resolve=True),
+        "model": OmegaConf.to_container(model_cfg, resolve=True),
         "train": OmegaConf.to_container(tcfg, resolve=True),
-        "benchmark": benchmark.name,
+        "benchmark": data_name,
     }
     module = EnhancerModule(enhancer, OmegaConf.to_container(tcfg.optim, resolve=True), hparams=hparams)
     mlflow = None
     if tcfg.mlflow.enabled:
-        tags = run_tags(benchmark=benchmark.name, enhancer=enhancer.name, variant=variant_name(cfg.model))
+        tags = run_tags(benchmark=data_name, enhancer=enhancer.name, variant=variant)
         tags["mlflow.parentRunId"] = pipeline_parent(tcfg.mlflow.experiment)
-        tags["dvc_stage"] = tags.get("dvc_stage") or "train"
+        tags["dvc_stage"] = tags.get("dvc_stage") or stage
         mlflow = MlflowConfig(
             uri=tracking_uri(), experiment=tcfg.mlflow.experiment, run_name=tcfg.run_name, tags=tags,
             artifact_root=project_root(),
         )
     result = fit(
-        module, datamodule, tcfg.out_dir, epochs=int(tcfg.epochs), seed=int(tcfg.seed), resume=bool(tcfg.resume),
+        module, datamodule, tcfg.out_dir, epochs=epochs, seed=int(tcfg.seed), resume=bool(tcfg.resume),
         trainer_options=trainer_options, mlflow=mlflow, grid_samples=int(tcfg.grid_samples),
     )
     if rank_zero_only.rank == 0:  # under ddp every rank runs this stage; under ddp_spawn only rank 0 returns
-        write_json_atomic(tcfg.metrics_file, {"run": tcfg.run_name, "variant": variant_name(cfg.model), **result})
+        write_json_atomic(tcfg.metrics_file, {"run": tcfg.run_name, "enhancer": enhancer.name, "variant": variant, **result})
     return result
+
+
+def run(cfg: DictConfig) -> dict[str, Any]:
+    """Train from ``cfg.model`` / ``cfg.train`` / ``cfg.trainer``; write checkpoints and metrics."""
+    return train_model(cfg, cfg.model, cfg.train, variant=variant_name(cfg.model), stage="train")
 
 
 def main(argv: list[str]) -> int:

@@ -10,7 +10,7 @@
   checkpoints at fixed paths, exact resume.
 """
 
-from tae.training.data import CropConfig, CropDataset, EnhancerDataModule, EpochSampler
+from tae.training.data import CropConfig, CropDataset, EnhancerDataModule, EpochSampler, SampleDataModule
 from tae.training.fit import MlflowConfig, fit, nest
 from tae.training.module import EnhancerModule, OptimConfig, parameter_groups
 
@@ -25,4 +25,5 @@ __all__ = [
     "fit",
     "nest",
     "parameter_groups",
+    "SampleDataModule",
 ]

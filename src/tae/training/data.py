@@ -10,6 +10,9 @@ A sample is a dict of ``low`` (3, S, S) float32 in [0, 1], ``box`` (4,) float32 
   padding with the frame's channel mean, resized to ``crop_size``, horizontal flip with ``hflip``.
   Frames without a box get a window of the sequence's median search size at a uniform position.
 * ``full_frame``: the whole frame resized to ``crop_size``² (aspect not kept, as Zero-DCE does).
+* ``random_crop``: a ``crop_size``² window at native scale at a uniform position (the random
+  patch of the paired and Retinex baselines' loaders); a frame smaller than the crop gives a
+  window of its shorter side, resized up to ``crop_size``.
 
 Randomness comes from ``numpy.random.default_rng([seed, epoch, index])``, so a sample depends
 only on (seed, epoch, index): identical across worker counts, and an interrupted epoch replays
@@ -36,7 +39,11 @@ from tae.data import Benchmark, read_frame
 from tae.data import Sequence as TrackSequence
 
 MODALITIES = ("low", "box", "high", "low2", "light")
-SAMPLE_MODES = ("search_crop", "full_frame")
+SAMPLE_MODES = ("search_crop", "full_frame", "random_crop")
+
+
+class MissingInputError(ValueError):
+    """The data cannot provide a modality the enhancer's ``training_inputs`` ask for."""
 
 
 @dataclass(frozen=True)
@@ -72,6 +79,11 @@ def crop_geometry(
     out = float(cfg.crop_size)
     if cfg.sample_mode == "full_frame":
         matrix = np.array([[out / fw, 0.0, 0.0], [0.0, out / fh, 0.0]])
+    elif cfg.sample_mode == "random_crop":
+        side = float(min(cfg.crop_size, fw, fh))
+        x0, y0 = rng.uniform(0, fw - side), rng.uniform(0, fh - side)
+        a = out / side
+        matrix = np.array([[a, 0.0, -a * x0], [0.0, a, -a * y0]])
     else:
         if box is not None:
             side = search_size(box, cfg.context)
@@ -162,7 +174,7 @@ class CropDataset(Dataset):
             missing = [m for m in extras if m not in seq.extra_frames]
             if missing:
                 have = ", ".join(sorted(seq.extra_frames)) or "none"
-                raise ValueError(f"sequence {seq.name} lacks the training inputs {missing} (it has: {have})")
+                raise MissingInputError(f"sequence {seq.name} lacks the training inputs {missing} (it has: {have})")
         if frame_stride < 1:
             raise ValueError(f"frame_stride must be >= 1, got {frame_stride}")
         self.sequences = list(sequences)
@@ -251,37 +263,17 @@ def split_train_val(sequences: Sequence[TrackSequence], val_fraction: float, see
     return train, val
 
 
-class EnhancerDataModule(L.LightningDataModule):
-    """Train/val loaders of crops from ``benchmark``'s ``split`` for an enhancer's ``training_inputs``.
-
-    Validation uses ``val_fraction`` of the split's sequences (held out from training), every
-    ``val_frame_stride``-th frame, with fixed crops (epoch 0 geometry every time).
-    """
+class SampleDataModule(L.LightningDataModule):
+    """Train/val loaders over datasets keyed by ``(epoch, index)`` (``CropDataset``, ``PairedFolderDataset``)."""
 
     def __init__(
-        self,
-        benchmark: Benchmark,
-        modalities: Sequence[str] = ("low", "box"),
-        crop: CropConfig | dict[str, Any] | None = None,
-        split: str = "train",
-        batch_size: int = 16,
-        num_workers: int = 0,
-        frame_stride: int = 5,
-        val_fraction: float = 0.1,
-        val_frame_stride: int = 10,
-        samples_per_epoch: int | None = None,
-        cache_frames: int = 0,
-        seed: int = 0,
+        self, train_set: Dataset, val_set: Dataset | None, batch_size: int = 16, num_workers: int = 0,
+        samples_per_epoch: int | None = None, seed: int = 0,
     ) -> None:
         super().__init__()
-        self.crop = crop if isinstance(crop, CropConfig) else CropConfig(**(crop or {}))
-        sequences = benchmark.split(split)
-        if not sequences:
-            raise ValueError(f"benchmark {benchmark.name}: split {split!r} has no sequences to train on")
-        self.train_sequences, self.val_sequences = split_train_val(sequences, val_fraction, seed)
-        kw = {"crop": self.crop, "modalities": tuple(modalities), "seed": seed, "cache_frames": cache_frames}
-        self.train_set = CropDataset(self.train_sequences, frame_stride=frame_stride, **kw)
-        self.val_set = CropDataset(self.val_sequences, frame_stride=val_frame_stride, **kw) if self.val_sequences else None
+        if len(train_set) == 0:
+            raise ValueError("no training samples (empty train set)")
+        self.train_set, self.val_set = train_set, val_set
         self.batch_size, self.num_workers, self.seed = batch_size, num_workers, seed
         self.samples_per_epoch = samples_per_epoch
 
@@ -305,3 +297,36 @@ class EnhancerDataModule(L.LightningDataModule):
             return []
         return self._loader(self.val_set, EpochSampler(len(self.val_set), self.seed, shuffle=False, fixed=True), drop_last=False)
 
+
+
+class EnhancerDataModule(SampleDataModule):
+    """Train/val loaders of crops from ``benchmark``'s ``split`` for an enhancer's ``training_inputs``.
+
+    Validation uses ``val_fraction`` of the split's sequences (held out from training), every
+    ``val_frame_stride``-th frame, with fixed crops (epoch 0 geometry every time).
+    """
+
+    def __init__(
+        self,
+        benchmark: Benchmark,
+        modalities: Sequence[str] = ("low", "box"),
+        crop: CropConfig | dict[str, Any] | None = None,
+        split: str = "train",
+        batch_size: int = 16,
+        num_workers: int = 0,
+        frame_stride: int = 5,
+        val_fraction: float = 0.1,
+        val_frame_stride: int = 10,
+        samples_per_epoch: int | None = None,
+        cache_frames: int = 0,
+        seed: int = 0,
+    ) -> None:
+        self.crop = crop if isinstance(crop, CropConfig) else CropConfig(**(crop or {}))
+        sequences = benchmark.split(split)
+        if not sequences:
+            raise ValueError(f"benchmark {benchmark.name}: split {split!r} has no sequences to train on")
+        self.train_sequences, self.val_sequences = split_train_val(sequences, val_fraction, seed)
+        kw = {"crop": self.crop, "modalities": tuple(modalities), "seed": seed, "cache_frames": cache_frames}
+        train_set = CropDataset(self.train_sequences, frame_stride=frame_stride, **kw)
+        val_set = CropDataset(self.val_sequences, frame_stride=val_frame_stride, **kw) if self.val_sequences else None
+        super().__init__(train_set, val_set, batch_size, num_workers, samples_per_epoch, seed)

@@ -22,7 +22,7 @@ from lightning.pytorch.loggers import MLFlowLogger
 from lightning.pytorch.utilities import rank_zero_only
 
 from tae.training.callbacks import ImageGridLogger
-from tae.training.data import EnhancerDataModule
+from tae.training.data import SampleDataModule
 from tae.training.module import EnhancerModule
 
 RUN_ID_FILE = "mlflow_run_id"
@@ -86,7 +86,7 @@ def _logger(cfg: MlflowConfig, out_dir: Path, resume: bool) -> MLFlowLogger:
 
 def fit(
     module: EnhancerModule,
-    datamodule: EnhancerDataModule,
+    datamodule: SampleDataModule,
     out_dir: str | Path,
     *,
     epochs: int,

@@ -5,9 +5,13 @@
 * validation also logs ``val/<name>`` for each entry of the optional hook
   ``enhancer.validation_metrics(batch) -> {name: scalar tensor}`` (TAE: mask inside/outside the
   box, objectness IoU/BCE, alpha, fusion weights);
-* the optimiser comes from ``OptimConfig`` (adam | adamw, lr, weight decay, grad clip); biases,
-  normalisation parameters (every parameter with ``ndim <= 1``) and the names the enhancer lists
-  in ``no_weight_decay()`` are put in a group without decay.
+* the optimiser comes from ``OptimConfig`` (adam | adamw | sgd, lr, betas/eps/momentum, weight
+  decay, grad clip, an epoch-wise LR ``scheduler``); biases, normalisation parameters (every
+  parameter with ``ndim <= 1``) and the names the enhancer lists in ``no_weight_decay()`` are put
+  in a group without decay;
+* ``OptimConfig.submodules`` gives named child modules their own optimiser (RUAS's denoiser: its
+  own SGD stepped every 50th iteration); the module then optimises manually, one backward pass on
+  ``loss`` per batch and each optimiser stepping on its own ``every``.
 
 The enhancer is the ``enhancer`` attribute, so checkpoint keys are ``enhancer.<name>``, which
 ``tae.enhancers.load_enhancer`` strips.
@@ -15,7 +19,8 @@ The enhancer is the ``enhancer`` attribute, so checkpoint keys are ``enhancer.<n
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+import math
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import lightning as L
@@ -23,30 +28,90 @@ import torch
 
 from tae.enhancers.base import Enhancer
 
-OPTIMIZERS = ("adam", "adamw")
+OPTIMIZERS = ("adam", "adamw", "sgd")
+SCHEDULERS = (None, "step", "cosine", "warmup_cosine")
 
 
 @dataclass(frozen=True)
 class OptimConfig:
-    """Optimiser settings (``grad_clip`` 0 or None disables clipping)."""
+    """Optimiser settings (``grad_clip`` 0 or None disables clipping).
+
+    ``scheduler`` (stepped once per epoch, factor on ``lr``): None = constant; ``step`` = times
+    ``step_gamma`` every ``step_every`` epochs (StepLR); ``cosine`` = cosine from ``lr`` to
+    ``eta_min`` over all epochs (CosineAnnealingLR, T_max = epochs); ``warmup_cosine`` = linear
+    warmup ``lr * epoch / warmup_epochs`` (GradualWarmupScheduler, multiplier 1: epoch 0 runs at
+    lr 0), then cosine to ``eta_min`` over the remaining epochs. ``decay_biases``: one group, weight decay on every parameter (what
+    ``optimizer(model.parameters(), weight_decay=...)`` in the baselines' code does). ``every``: step this optimiser on
+    every ``every``-th iteration only (``submodules`` entries). ``submodules``: ``{child name:
+    OptimConfig fields}``, optimised separately (their parameters leave the main optimiser).
+    """
 
     optimizer: str = "adamw"
     lr: float = 1.0e-4
     weight_decay: float = 1.0e-4
     grad_clip: float | None = 0.1
     betas: tuple[float, float] = (0.9, 0.999)
+    eps: float = 1.0e-8
+    momentum: float = 0.0
+    scheduler: str | None = None
+    step_every: int = 1
+    step_gamma: float = 1.0
+    warmup_epochs: int = 0
+    eta_min: float = 0.0
+    decay_biases: bool = False
+    every: int = 1
+    submodules: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.optimizer not in OPTIMIZERS:
             raise ValueError(f"optimizer must be one of {OPTIMIZERS}, got {self.optimizer!r}")
+        if self.scheduler not in SCHEDULERS:
+            raise ValueError(f"scheduler must be one of {SCHEDULERS}, got {self.scheduler!r}")
+        if self.every < 1 or self.step_every < 1:
+            raise ValueError(f"every and step_every must be >= 1, got {self.every}, {self.step_every}")
         object.__setattr__(self, "betas", tuple(float(b) for b in self.betas))
+        for name, sub in self.submodules.items():
+            if sub.get("submodules"):
+                raise ValueError(f"submodule optimiser {name!r} cannot have submodules itself")
+            OptimConfig(**sub)  # validate early
+
+    def lr_factor(self, epoch: int, epochs: int) -> float:
+        """The scheduler's multiplier on ``lr`` during ``epoch`` (0-based) of ``epochs``."""
+        floor = self.eta_min / self.lr if self.lr else 0.0
+        if self.scheduler == "step":
+            return self.step_gamma ** (epoch // self.step_every)
+        if self.scheduler == "cosine":
+            return floor + (1.0 - floor) * (1.0 + math.cos(math.pi * epoch / max(epochs, 1))) / 2.0
+        if self.scheduler == "warmup_cosine":
+            if epoch < self.warmup_epochs:
+                return epoch / self.warmup_epochs
+            span = max(epochs - self.warmup_epochs, 1)
+            return floor + (1.0 - floor) * (1.0 + math.cos(math.pi * (epoch - self.warmup_epochs) / span)) / 2.0
+        return 1.0
+
+    def build(
+        self, module: torch.nn.Module, no_decay_names: set[str] = frozenset(), exclude: set[int] = frozenset()
+    ) -> torch.optim.Optimizer:
+        """The optimiser over ``module``'s trainable parameters not in ``exclude`` (by ``id``)."""
+        if self.decay_biases:
+            groups = [{"params": [p for p in module.parameters() if p.requires_grad and id(p) not in exclude],
+                       "weight_decay": self.weight_decay}]
+        else:
+            groups = parameter_groups(module, self.weight_decay, no_decay_names, exclude)
+        if self.optimizer == "sgd":
+            return torch.optim.SGD(groups, lr=self.lr, momentum=self.momentum)
+        cls = torch.optim.AdamW if self.optimizer == "adamw" else torch.optim.Adam
+        return cls(groups, lr=self.lr, betas=self.betas, eps=self.eps)
 
 
-def parameter_groups(module: torch.nn.Module, weight_decay: float, no_decay_names: set[str] = frozenset()) -> list[dict]:
-    """Two groups: decayed weights, and biases / norm parameters / ``no_decay_names`` with no decay."""
+def parameter_groups(
+    module: torch.nn.Module, weight_decay: float, no_decay_names: set[str] = frozenset(), exclude: set[int] = frozenset()
+) -> list[dict]:
+    """Two groups: decayed weights, and biases / norm parameters / ``no_decay_names`` with no decay
+    (parameters whose ``id`` is in ``exclude`` are left out)."""
     decay, plain = [], []
     for name, p in module.named_parameters():
-        if not p.requires_grad:
+        if not p.requires_grad or id(p) in exclude:
             continue
         (plain if p.ndim <= 1 or name in no_decay_names else decay).append(p)
     groups = [{"params": decay, "weight_decay": weight_decay}, {"params": plain, "weight_decay": 0.0}]
@@ -62,6 +127,11 @@ class EnhancerModule(L.LightningModule):
         super().__init__()
         self.enhancer = enhancer
         self.optim = optim if isinstance(optim, OptimConfig) else OptimConfig(**(optim or {}))
+        for name in self.optim.submodules:
+            if not isinstance(getattr(enhancer, name, None), torch.nn.Module):
+                raise ValueError(f"{enhancer.name}: optim.submodules names {name!r}, which is not a child module")
+        # several optimisers stepping on their own schedules: Lightning's manual optimisation
+        self.automatic_optimization = not self.optim.submodules
         # plain containers only: OmegaConf objects break weights_only checkpoint loading
         self.save_hyperparameters({"enhancer": enhancer.name, "optim": asdict(self.optim), **(hparams or {})})
 
@@ -81,7 +151,34 @@ class EnhancerModule(L.LightningModule):
     def training_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
         terms = self.enhancer.training_loss(batch)
         self._log_terms("train", terms, batch["low"].shape[0])
+        if not self.automatic_optimization:
+            self._manual_step(terms["loss"], batch_idx)
         return terms["loss"]
+
+    def _configs(self) -> list[OptimConfig]:
+        return [self.optim, *(OptimConfig(**sub) for sub in self.optim.submodules.values())]
+
+    def _manual_step(self, loss: torch.Tensor, batch_idx: int) -> None:
+        """One backward pass; optimiser k steps when the iteration count is a multiple of its ``every``."""
+        iteration = self.current_epoch * self.trainer.num_training_batches + batch_idx + 1
+        optimisers = self.optimizers()
+        optimisers = optimisers if isinstance(optimisers, list) else [optimisers]
+        for opt in optimisers:
+            opt.zero_grad()
+        self.manual_backward(loss)
+        for k, (opt, cfg) in enumerate(zip(optimisers, self._configs(), strict=True)):
+            if iteration % cfg.every:
+                continue
+            if cfg.grad_clip:
+                self.clip_gradients(opt, gradient_clip_val=cfg.grad_clip, gradient_clip_algorithm="norm")
+            # only the main optimiser's steps count as trainer.global_step (max_steps = iterations)
+            opt.step() if k == 0 else opt.optimizer.step()
+
+    def on_train_epoch_end(self) -> None:
+        if not self.automatic_optimization:
+            schedulers = self.lr_schedulers()
+            for scheduler in schedulers if isinstance(schedulers, list) else [schedulers] if schedulers else []:
+                scheduler.step()
 
     def validation_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> None:
         terms = dict(self.enhancer.training_loss(batch))
@@ -94,11 +191,23 @@ class EnhancerModule(L.LightningModule):
             terms.update(extra)
         self._log_terms("val", terms, batch["low"].shape[0])
 
-    def configure_optimizers(self) -> torch.optim.Optimizer:
-        no_decay = getattr(self.enhancer, "no_weight_decay", lambda: set())()
-        groups = parameter_groups(self.enhancer, self.optim.weight_decay, set(no_decay))
-        cls = torch.optim.AdamW if self.optim.optimizer == "adamw" else torch.optim.Adam
-        return cls(groups, lr=self.optim.lr, betas=self.optim.betas)
+    def configure_optimizers(self) -> Any:
+        no_decay = set(getattr(self.enhancer, "no_weight_decay", lambda: set())())
+        children = {name: getattr(self.enhancer, name) for name in self.optim.submodules}
+        taken = {id(p) for child in children.values() for p in child.parameters()}
+        optimisers = [self.optim.build(self.enhancer, no_decay, exclude=taken)]
+        for name, cfg in zip(children, self._configs()[1:], strict=True):
+            local = {n[len(name) + 1:] for n in no_decay if n.startswith(name + ".")}
+            optimisers.append(cfg.build(children[name], local))
+        epochs = self.trainer.max_epochs if self._trainer is not None and self.trainer.max_epochs else 1
+        schedulers = [
+            torch.optim.lr_scheduler.LambdaLR(opt, lambda e, c=cfg: c.lr_factor(e, max(epochs, 1)))
+            for opt, cfg in zip(optimisers, self._configs(), strict=True)
+            if cfg.scheduler
+        ]
+        if len(optimisers) == 1 and not schedulers:
+            return optimisers[0]
+        return optimisers, schedulers
 
     def configure_gradient_clipping(self, optimizer, gradient_clip_val=None, gradient_clip_algorithm=None) -> None:
         # the clip lives in OptimConfig (the method's recipe), not in the trainer config
