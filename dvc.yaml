@@ -42,8 +42,8 @@ stages:
       enhancer: ${pipeline.trained_enhancers}
     cmd: >-
       tae train-enhancer --params params.yaml dataset=${pipeline.train_benchmark} enhancer=${item.enhancer}
-      train.run_name=${item.enhancer} train.out_dir=${paths.models}/${item.enhancer}
-      train.metrics_file=${paths.metrics}/train/${item.enhancer}.json
+      train_enhancer.run_name=${item.enhancer} train_enhancer.out_dir=${paths.models}/${item.enhancer}
+      train_enhancer.metrics_file=${paths.metrics}/train/${item.enhancer}.json
     deps:
       - ${paths.prepared}/${pipeline.train_benchmark}
       - ${paths.code}/src/tae/training

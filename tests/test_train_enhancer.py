@@ -239,25 +239,36 @@ def test_resume_continues_from_last_checkpoint(tmp_path, synth):
     assert result["epochs"] == 2
 
 
-# One per family: enough steps on tiny NightSynth that the enhanced night frames get brighter.
+# Every baseline, trained long enough on tiny NightSynth that the enhanced night frames get brighter
+# (the recipe's optimiser; a larger lr where the published one is too small to move in a few steps).
 BRIGHTEN = [
-    ("zero_dce_pp", ("train_enhancer.epochs=3", "train_enhancer.optim.lr=1e-3")),  # zero-reference
-    ("pairlie", ("train_enhancer.epochs=3",)),  # paired low-light instances
-    ("ldenhancer", ("train_enhancer.epochs=3", "train_enhancer.optim.lr=1e-3")),  # light-distribution targets
-    ("sct", ("train_enhancer.epochs=3", "train_enhancer.optim.scheduler=null")),  # paired normal-light
+    ("zero_dce_pp", 64, ("train_enhancer.optim.lr=1e-3",)),
+    ("sci", 64, ()),
+    ("ruas", 64, ()),
+    ("pairlie", 64, ("train_enhancer.optim.lr=1e-3",)),
+    ("darklighter", 64, ("train_enhancer.optim.lr=1e-3",)),
+    ("highlightnet", 64, ("train_enhancer.optim.lr=1e-3",)),
+    ("ldenhancer", 64, ("train_enhancer.optim.lr=1e-3",)),
+    ("sct", 96, ("train_enhancer.optim.scheduler=null",)),
+    ("hvi_cidnet", 64, ("train_enhancer.optim.scheduler=null", "train_enhancer.optim.lr=1e-3")),
+    ("darkir", 64, ("train_enhancer.optim.scheduler=null",)),
 ]
 
 
+def mean_luma(x: torch.Tensor) -> float:
+    return float((0.299 * x[:, 0] + 0.587 * x[:, 1] + 0.114 * x[:, 2]).mean())
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize(("name", "extra"), BRIGHTEN, ids=[b[0] for b in BRIGHTEN])
-def test_training_brightens_night_frames(tmp_path, synth, name, extra):
+@pytest.mark.parametrize(("name", "crop", "extra"), BRIGHTEN, ids=[b[0] for b in BRIGHTEN])
+def test_training_brightens_night_frames(tmp_path, synth, name, crop, extra):
     from tae.stages import train_enhancer
 
-    train_enhancer.run(_cfg(tmp_path, synth, name, 64, "train_enhancer.batch_size=2", *extra))
+    overrides = ("train_enhancer.epochs=6", "train_enhancer.batch_size=2", "train.data.frame_stride=1", *extra)
+    train_enhancer.run(_cfg(tmp_path, synth, name, crop, *overrides))
     enhancer = load_enhancer(name, weights=tmp_path / "models" / name / "last.ckpt")
     night = _night_frames(synth)[..., :NATIVE, :NATIVE]
     with torch.no_grad():
         out = enhancer(night)
     assert torch.isfinite(out).all()
-    luma = lambda x: (0.299 * x[:, 0] + 0.587 * x[:, 1] + 0.114 * x[:, 2]).mean().item()  # noqa: E731
-    assert luma(out) > luma(night), (name, luma(out), luma(night))
+    assert mean_luma(out) > mean_luma(night), (name, mean_luma(out), mean_luma(night))
