@@ -32,6 +32,7 @@ BASELINES = [
     ("sct", 96, ()),  # the AlexNet perceptual loss needs >= ~90 px
     ("hvi_cidnet", 32, ()),
     ("darkir", 32, ()),
+    ("tae", 32, ("enhancer.multi_curve=false",)),  # an ablation variant, trained on boxes
 ]
 NATIVE = 64  # the tiny NightSynth frame height
 
@@ -88,7 +89,9 @@ def test_each_baseline_trains_through_the_stage_and_loads_back(tmp_path, synth, 
     assert ckpt.is_file() and (tmp_path / "models" / name / "last.ckpt").is_file()
     metrics = json.loads((tmp_path / "metrics" / "train" / f"{name}.json").read_text())
     assert metrics["enhancer"] == name and metrics["run"] == name
-    enhancer = load_enhancer(name, weights=ckpt)
+    assert metrics["variant"] == ("ta" if name == "tae" else name)
+    options = {"multi_curve": False} if name == "tae" else {}
+    enhancer = load_enhancer(name, weights=ckpt, **options)
     with torch.no_grad():
         out = enhancer(_night_frames(synth)[:1, :, :NATIVE, :NATIVE])
     assert torch.isfinite(out).all() and out.shape == (1, 3, NATIVE, NATIVE)
@@ -231,6 +234,22 @@ def test_paired_method_trains_on_a_lol_folder_through_the_stage(tmp_path, synth)
         train_enhancer.run(_cfg(tmp_path, synth, "pairlie", 32, f"train_enhancer.paired_root={root}"))
 
 
+def test_mlflow_run_is_tagged_with_the_stage_and_logs_grids(tmp_path, synth, monkeypatch):
+    from mlflow.tracking import MlflowClient
+
+    from tae.stages import train_enhancer
+
+    monkeypatch.chdir(tmp_path)
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", uri)
+    train_enhancer.run(_cfg(tmp_path, synth, "sci", 32, "train.mlflow.enabled=true", "train.grid_samples=1"))
+    client = MlflowClient(tracking_uri=uri)
+    run = client.get_run((tmp_path / "models" / "sci" / "mlflow_run_id").read_text())
+    assert run.data.tags["dvc_stage"] == "train-enhancer" and run.data.tags["enhancer"] == "sci"
+    assert run.data.params["optim/optimizer"] == "adam" and "train/loss_smooth" in run.data.metrics
+    assert [a.path for a in client.list_artifacts(run.info.run_id, "grids")] == ["grids/epoch_000.png"]
+
+
 def test_resume_continues_from_last_checkpoint(tmp_path, synth):
     from tae.stages import train_enhancer
 
@@ -248,7 +267,7 @@ BRIGHTEN = [
     ("pairlie", 64, ("train_enhancer.optim.lr=1e-3",)),
     ("darklighter", 64, ("train_enhancer.optim.lr=1e-3",)),
     ("highlightnet", 64, ("train_enhancer.optim.lr=1e-3",)),
-    ("ldenhancer", 64, ("train_enhancer.optim.lr=1e-3",)),
+    ("ldenhancer", 64, ("train_enhancer.optim.lr=1e-2",)),  # its published 1e-6 barely moves
     ("sct", 96, ("train_enhancer.optim.scheduler=null",)),
     ("hvi_cidnet", 64, ("train_enhancer.optim.scheduler=null", "train_enhancer.optim.lr=1e-3")),
     ("darkir", 64, ("train_enhancer.optim.scheduler=null",)),

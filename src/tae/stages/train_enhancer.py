@@ -8,7 +8,7 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 
 from tae.enhancers import load_enhancer
-from tae.stages.train import train_model
+from tae.stages.train import train_model, variant_name
 from tae.training.recipe import recipe_settings
 
 SETTING_KEYS = ("epochs", "steps", "batch_size", "data", "optim")
@@ -54,7 +54,9 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     """Train ``cfg.enhancer`` from scratch (or from ``train_enhancer.init_weights``)."""
     model_cfg = OmegaConf.merge(cfg.enhancer, {"weights": cfg.train_enhancer.get("init_weights")})
     # `enhancer.weights` is where a pipeline later *reads* the trained checkpoint, not an input here
-    return train_model(cfg, model_cfg, effective_train(cfg), variant=str(cfg.enhancer.name), stage="train-enhancer")
+    name = str(cfg.enhancer.name)
+    variant = variant_name(cfg.enhancer) if name == "tae" else name  # TAE's Table 3 switches
+    return train_model(cfg, model_cfg, effective_train(cfg), variant=variant, stage="train-enhancer")
 
 
 def main(argv: list[str]) -> int:
