@@ -200,6 +200,8 @@ class EnhancerModule(L.LightningModule):
             local = {n[len(name) + 1:] for n in no_decay if n.startswith(name + ".")}
             optimisers.append(cfg.build(children[name], local))
         epochs = self.trainer.max_epochs if self._trainer is not None and self.trainer.max_epochs else 1
+        if epochs < 1 and any(cfg.scheduler for cfg in self._configs()):
+            raise ValueError("an epoch-wise LR scheduler needs a bounded number of epochs (set epochs, not only steps)")
         schedulers = [
             torch.optim.lr_scheduler.LambdaLR(opt, lambda e, c=cfg: c.lr_factor(e, max(epochs, 1)))
             for opt, cfg in zip(optimisers, self._configs(), strict=True)
