@@ -143,17 +143,41 @@ def test_ruas_denoiser_has_its_own_sgd_stepping_every_nth_iteration():
     assert sub.defaults["lr"] == 1e-3 and main.defaults["lr"] == 0.015 and main.defaults["momentum"] == 0.9
 
 
-def test_ruas_manual_optimisation_steps_the_denoiser_only_every_nth(tmp_path, synth):
+@pytest.mark.parametrize(("steps", "changed"), [(1, {"enhance_net"}), (2, {"enhance_net", "denoise_net"})])
+def test_ruas_manual_optimisation_steps_the_denoiser_only_every_nth(tmp_path, synth, steps, changed):
     from tae.stages import train_enhancer
 
     cfg = _cfg(tmp_path, synth, "ruas", 32, "train_enhancer.batch_size=1", "train_enhancer.epochs=null",
-               "train_enhancer.steps=3", "+train_enhancer.optim.submodules.denoise_net.every=2")
+               f"train_enhancer.steps={steps}", "+train_enhancer.optim.submodules.denoise_net.every=2")
+    torch.manual_seed(int(cfg.train.seed))  # the stage builds the network under this seed too
     before = load_enhancer("ruas").state_dict()
     result = train_enhancer.run(cfg)
     after = load_enhancer("ruas", weights=tmp_path / "models" / "ruas" / "last.ckpt").state_dict()
-    assert result["global_step"] == 3  # iterations, not optimiser steps of both networks
-    changed = {k.split(".")[0] for k in before if not torch.equal(before[k], after[k])}
-    assert changed == {"enhance_net", "denoise_net"}
+    assert result["global_step"] == steps  # iterations, not optimiser steps of both networks
+    assert {k.split(".")[0] for k in before if not torch.equal(before[k], after[k])} == changed
+
+
+def test_epoch_scheduler_is_applied_during_training(tmp_path, synth):
+    from tae.stages import train_enhancer
+
+    train_enhancer.run(_cfg(tmp_path, synth, "zero_dce_pp", 32, "train_enhancer.epochs=2", "train_enhancer.optim.scheduler=step",
+                            "+train_enhancer.optim.step_every=1", "+train_enhancer.optim.step_gamma=0.5"))
+    ckpt = torch.load(tmp_path / "models" / "zero_dce_pp" / "last.ckpt", weights_only=True)
+    assert ckpt["optimizer_states"][0]["param_groups"][0]["lr"] in (pytest.approx(5e-5), pytest.approx(2.5e-5))
+    assert ckpt["lr_schedulers"][0]["last_epoch"] >= 1
+
+
+def test_random_crop_is_a_native_scale_window_inside_the_frame():
+    from tae.training.data import crop_geometry
+
+    for seed in range(50):
+        rng = np.random.default_rng(seed)
+        for crop, (w, h) in ((16, (96, 64)), (128, (96, 64))):
+            m, _ = crop_geometry(None, (w, h), CropConfig("random_crop", crop, hflip=0.0), rng, 0.0)
+            side = min(crop, w, h)
+            assert m[0, 0] == pytest.approx(crop / side) and m[1, 1] == pytest.approx(crop / side)
+            x0, y0 = -m[0, 2] / m[0, 0], -m[1, 2] / m[1, 1]
+            assert 0 <= x0 <= w - side + 1e-9 and 0 <= y0 <= h - side + 1e-9
 
 
 def test_non_trainable_enhancers_are_refused(tmp_path, synth):
