@@ -7,7 +7,11 @@
   ``enhancer.training_loss(batch)``, logs ``train/<term>``, ``val/<term>`` and the optional
   ``validation_metrics`` hook, AdamW/Adam with no-decay groups and gradient clipping;
 * ``fit`` / ``MlflowConfig`` (``tae.training.fit``): Trainer, MLflow, ``last``/``best``
-  checkpoints at fixed paths, exact resume.
+  checkpoints at fixed paths, exact resume;
+* ``PairedFolderDataModule`` (``tae.training.paired``): crops from a LOL-layout folder
+  (``low/``, ``high/``, ...) for the paired baselines on real data;
+* ``recipe_settings`` (``tae.training.recipe``): an enhancer's ``training_recipe`` as ``train``
+  config settings (what ``tae train-enhancer`` trains with).
 """
 
 from tae.training.data import CropConfig, CropDataset, EnhancerDataModule, EpochSampler, SampleDataModule
@@ -22,8 +26,8 @@ __all__ = [
     "EpochSampler",
     "MlflowConfig",
     "OptimConfig",
+    "SampleDataModule",
     "fit",
     "nest",
     "parameter_groups",
-    "SampleDataModule",
 ]
