@@ -151,6 +151,7 @@ enhance:
   batch_size: 1
   force: false
   label: null
+  mlflow: true
 evaluation:
   protocol: v4r
   rules: {}
