@@ -90,6 +90,25 @@ train:
     lr: 0.001
     weight_decay: 0.0001
     grad_clip: 0.1
+train_enhancer:
+  use_recipe: true
+  run_name: null
+  out_dir: null
+  metrics_file: null
+  paired_root: null
+  init_weights: null
+  epochs: 4
+  steps: null
+  batch_size: 8
+  data:
+    sample_mode: null
+    crop_size: 128
+  optim:
+    optimizer: null
+    lr: null
+    weight_decay: null
+    grad_clip: null
+    scheduler: null
 export:
   checkpoint: models/tae/best.ckpt
   output: models/tae/tae.onnx
