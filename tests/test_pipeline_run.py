@@ -17,7 +17,7 @@ TINY = [
     "budget=tiny",
     "pipeline.trackers=[kcf,mosse]",
     "pipeline.enhancers=[gamma,tae]",
-    "pipeline.trained_enhancers=[]",
+    "pipeline.trained_enhancers=[zero_dce_pp]",
     "report.tables=[{name: table1, layout: tracker_pairs, enhancer: tae}]",
 ]
 
@@ -102,7 +102,7 @@ def test_mlflow_has_every_stage_and_metric(tiny_study):
     assert len(parents) == 1, "one parent run per pipeline run"
     children = [r for r in runs if r.data.tags.get("mlflow.parentRunId") == parents[0].info.run_id]
     stages = {r.data.tags.get("dvc_stage", "").split("@")[0] for r in children}
-    assert {"train", "evaluate", "report"} <= stages, stages
+    assert {"train", "train_enhancer", "evaluate", "report"} <= stages, stages
     metrics = {k for r in children for k in r.data.metrics}
     for key in ("ope/synth/kcf/tae/auc", "ope/synth/mosse/none/norm_precision", "ope/synth/kcf/gamma/delta_auc_pp"):
         assert key in metrics
