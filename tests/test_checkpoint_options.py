@@ -9,6 +9,7 @@ def _checkpoint(tmp_path, options):
     path = tmp_path / "best.ckpt"
     torch.save({"state_dict": {f"enhancer.{k}": v for k, v in trained.state_dict().items()},
                 "hyper_parameters": {"model": {"_target_": "tae.enhancers.load_enhancer", "name": "tae", "weights": None,
+                                               "options_from_checkpoint": True,
                                                **options}}}, path)
     return trained, path
 

@@ -163,7 +163,7 @@ def checkpoint_options(path: str | Path, name: str) -> dict[str, Any]:
                               "written by `tae train` or `tae train-enhancer`, so give the options explicitly")
     if model.get("name", name) != name:
         raise CheckpointError(f"{path}: was trained for enhancer {model.get('name')!r}, not {name!r}")
-    return {k: v for k, v in model.items() if k not in ("_target_", "name", "weights")}
+    return {k: v for k, v in model.items() if k not in ("_target_", "name", "weights", "options_from_checkpoint")}
 
 
 def load_enhancer(
