@@ -134,7 +134,7 @@ track:
   enhance_at: auto
   split: test
   sequences: null
-  n_jobs: 1
+  n_jobs: 2
   isolate: true
   torch_threads: null
   device: cpu
@@ -145,7 +145,7 @@ track:
 enhance:
   split: test
   sequences: null
-  n_jobs: 1
+  n_jobs: 2
   isolate: true
   torch_threads: null
   device: cpu

@@ -41,3 +41,9 @@ pipeline:
   enhancers: [gamma, clahe, zero_dce_pp, tae]   # run in front of every tracker (keys of `enhancers`)
   baseline_enhancer: none      # the plain tracker every Δ is measured against
   trackers: [kcf, csrt, mosse] # keys of `trackers`
+
+# Both cores of a laptop: sequences in two processes (results do not depend on the count).
+enhance:
+  n_jobs: 2
+track:
+  n_jobs: 2
