@@ -26,3 +26,5 @@ lambda_spa: 0.0      # not in the paper's loss; off
 exp_patch: 16
 exp_level: 0.6
 tv_on: mask          # mask | gamma_map | output
+mask_gating: objectness   # objectness: M = O ⊙ f_CNN(concat(O, F)) (O detached); none: the paper's literal M = f_CNN(...)
+objectness_prior: 0.01    # objectness head's last bias = logit(0.01) (RetinaNet prior init); null: PyTorch default

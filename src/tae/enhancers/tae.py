@@ -7,6 +7,27 @@ from the Global Parameter Predictor. Loss: λloc·L_loc + λ1·L_exp + λ2·L_co
 
 The two switches give the paper's Table 3 rows: Baseline (both off; HighlightNet-like single
 gamma), +TA (``target_aware``), +TA+MC (both; the full TAE). ``lambda_loc`` is Table 4's sweep.
+
+``mask_gating`` (our design choice where the paper is silent; with TA only):
+
+* ``none``: the paper's literal Eq. (4), M = f_CNN(concat(O, F)). Nothing in the paper's loss ties
+  M to O (only L_loc supervises O), and L_exp pulls every 16x16 patch toward 0.6, so on dark
+  frames M saturates to 1 everywhere: measured on NightSynth with the CPU budget, mean M inside
+  the box = outside = 1.00, i.e. the uniform, target-blind brightening the paper argues against.
+* ``objectness`` (default): M = O ⊙ f_CNN(concat(O, F)), with O detached in the product. It is
+  the smallest change that makes the stated behaviour hold by construction ("foreground objects
+  receive aggressive enhancement ... background regions are processed conservatively ... prevent
+  noise amplification"; γ_c = α_c^{M_c} "enables aggressive brightening on targets while
+  preserving background naturalness"): M ≤ O, so where O ≈ 0 the gamma exponent stays ≈ 1 and
+  the background is shaped only by the global Log/Sigmoid curves of the fusion, while f_CNN
+  still decides how strongly (and per channel) the target is brightened. It adds no parameters
+  and keeps the paper's data flow (O is still an input of f_CNN). O is detached in the gate so
+  the enhancement losses cannot buy brightness by raising O off the target (which would undo
+  L_loc); a logit-prior form σ(f + logit O) was not chosen because f_CNN's logit can outgrow
+  any prior under L_exp's pull, which is the failure being fixed.
+
+``objectness_prior`` (default 0.01) initialises the objectness head's bias to logit(prior), the
+RetinaNet prior init; with PyTorch's default init the head did not learn within the CPU budget.
 """
 
 from __future__ import annotations
@@ -31,6 +52,7 @@ from tae.models.mask import MaskCNN
 from tae.models.objectness import ObjectnessHead, box_mask, localisation_loss, soft_label, valid_boxes
 
 TV_TARGETS = ("mask", "gamma_map", "output")
+MASK_GATINGS = ("objectness", "none")
 
 
 @register("tae")
@@ -73,13 +95,19 @@ class TAE(Enhancer):
         exp_patch: int = 16,
         exp_level: float = 0.6,
         tv_on: str = "mask",
+        mask_gating: str = "objectness",
+        objectness_prior: float | None = 0.01,
     ) -> None:
         super().__init__()
         if tv_on not in TV_TARGETS:
             raise ValueError(f"tae: tv_on must be one of {TV_TARGETS}, got {tv_on!r}")
+        if mask_gating not in MASK_GATINGS:
+            raise ValueError(f"tae: mask_gating must be one of {MASK_GATINGS}, got {mask_gating!r}")
         self.target_aware, self.multi_curve = bool(target_aware), bool(multi_curve)
+        # without O there is nothing to gate by (the Baseline row)
+        self.mask_gating = mask_gating if self.target_aware else "none"
         self.features = FeatureExtractor(enc_channels, decoder_channels, feat_channels)
-        self.objectness = ObjectnessHead(feat_channels) if self.target_aware else None
+        self.objectness = ObjectnessHead(feat_channels, objectness_prior) if self.target_aware else None
         self.mask = MaskCNN(feat_channels + int(self.target_aware), mask_hidden)
         self.alpha = AlphaParameter(alpha_init, alpha_range[0], alpha_range[1])
         self.gpp = (
@@ -103,6 +131,11 @@ class TAE(Enhancer):
             out["logits"], out["objectness"] = logits, torch.sigmoid(logits)
             features = torch.cat([out["objectness"], features], dim=1)
         mask = self.mask(features)
+        if self.mask_gating == "objectness":
+            # M <= O: the background's gamma stays near the identity whatever L_exp asks for;
+            # detached so the enhancement losses cannot buy brightness by raising O (only L_loc
+            # and the paper's concat path train the objectness branch)
+            mask = out["objectness"].detach() * mask
         alpha = self.alpha()
         gamma = gamma_exponent(alpha, mask)
         c_gamma = gamma_curve(x, gamma, self.gamma_eps)
@@ -161,9 +194,12 @@ class TAE(Enhancer):
 
     @torch.no_grad()
     def validation_metrics(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
-        """Diagnostics: mean M inside/outside the box, objectness IoU (O > 0.5 vs box) and BCE
-        against the soft label, alpha per channel, mean fusion weight per curve."""
+        """Diagnostics: mean M, output luma (clamped output's RGB mean) and lift (output − input
+        luma) inside/outside the box, objectness IoU (O > 0.5 vs box) and BCE against the soft
+        label, alpha per channel, mean fusion weight per curve."""
         out = self.outputs(batch["low"])
+        luma = out["enhanced"].clamp(0, 1).mean(dim=1, keepdim=True)
+        lift = luma - batch["low"].mean(dim=1, keepdim=True)
         m = out["mask"].mean(dim=1, keepdim=True)
         metrics: dict[str, torch.Tensor] = {f"alpha_{c}": a for c, a in zip("rgb", out["alpha"])}
         if out.get("weights") is not None:
@@ -177,12 +213,12 @@ class TAE(Enhancer):
             return metrics
         h, w = m.shape[-2:]
         inside = box_mask(boxes[ok], h, w)
-        m_ok = m[ok]
         has_in, has_out = inside.any(), (~inside).any()
-        if has_in:
-            metrics["mask_inside"] = m_ok[inside].mean()
-        if has_out:
-            metrics["mask_outside"] = m_ok[~inside].mean()
+        for name, value in (("mask", m), ("luma", luma), ("lift", lift)):
+            if has_in:
+                metrics[f"{name}_inside"] = value[ok][inside].mean()
+            if has_out:
+                metrics[f"{name}_outside"] = value[ok][~inside].mean()
         if has_in and has_out:
             metrics["mask_contrast"] = metrics["mask_inside"] - metrics["mask_outside"]
         if "logits" in out:
@@ -204,7 +240,10 @@ class TAE(Enhancer):
         return maps
 
     def extra_repr(self) -> str:
-        return f"target_aware={self.target_aware}, multi_curve={self.multi_curve}, lambda_loc={self.lambda_loc}"
+        return (
+            f"target_aware={self.target_aware}, multi_curve={self.multi_curve}, lambda_loc={self.lambda_loc}, "
+            f"mask_gating={self.mask_gating}"
+        )
 
 
 def variant_options(variant: str) -> dict[str, Any]:

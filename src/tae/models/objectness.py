@@ -9,17 +9,29 @@ valid box are masked out of both terms.
 
 from __future__ import annotations
 
+import math
+
 import torch
 import torch.nn.functional as F
 from torch import nn
 
 
 class ObjectnessHead(nn.Module):
-    """Conv3x3(c→c)+ReLU → Conv1x1(c→1): the objectness logit Z; O = sigmoid(Z)."""
+    """Conv3x3(c→c)+ReLU → Conv1x1(c→1): the objectness logit Z; O = sigmoid(Z).
 
-    def __init__(self, channels: int = 16) -> None:
+    ``prior`` (e.g. 0.01) initialises the last bias to ``logit(prior)``, so O starts near the
+    background value everywhere (the prior-probability init of RetinaNet, Lin et al. 2017, §4.1):
+    the head then spends its first steps finding the target instead of unlearning O = 0.5 on
+    the ~95 % of a search crop that is background. ``None`` keeps PyTorch's default init.
+    """
+
+    def __init__(self, channels: int = 16, prior: float | None = None) -> None:
         super().__init__()
         self.layers = nn.Sequential(nn.Conv2d(channels, channels, 3, 1, 1), nn.ReLU(inplace=True), nn.Conv2d(channels, 1, 1))
+        if prior is not None:
+            if not 0.0 < prior < 1.0:
+                raise ValueError(f"objectness prior must lie in (0, 1), got {prior}")
+            nn.init.constant_(self.layers[-1].bias, math.log(prior / (1.0 - prior)))
 
     def forward(self, features: torch.Tensor) -> torch.Tensor:
         return self.layers(features)
