@@ -3,7 +3,9 @@
 # `budget=paper` restores the paper's settings.
 train:
   epochs: 4
-  batch_size: 8
+  # batch 4: 96 optimiser steps from the same 384 crops; with batch 8 (48 steps) the objectness
+  # head reached only IoU ~0.1 (benchmarks/tae_mask_gating.py, README "Training TAE")
+  batch_size: 4
   num_workers: 0
   data:
     crop_size: 128
