@@ -49,6 +49,8 @@ model:
   exp_patch: 16
   exp_level: 0.6
   tv_on: mask
+  mask_gating: objectness
+  objectness_prior: 0.01
 trainer:
   accelerator: cpu
   devices: 1
@@ -65,7 +67,7 @@ train:
   out_dir: models/tae
   metrics_file: metrics/train.json
   epochs: 4
-  batch_size: 8
+  batch_size: 4
   num_workers: 0
   seed: 0
   resume: false
@@ -231,6 +233,8 @@ models:
     exp_patch: 16
     exp_level: 0.6
     tv_on: mask
+    mask_gating: objectness
+    objectness_prior: 0.01
 enhancers:
   none:
     _target_: tae.enhancers.load_enhancer
@@ -287,6 +291,8 @@ enhancers:
     exp_patch: 16
     exp_level: 0.6
     tv_on: mask
+    mask_gating: objectness
+    objectness_prior: 0.01
 trackers:
   kcf:
     _target_: tae.trackers.make_tracker

@@ -49,6 +49,8 @@ model:
   exp_patch: 16
   exp_level: 0.6
   tv_on: mask
+  mask_gating: objectness
+  objectness_prior: 0.01
 trainer:
   accelerator: cpu
   devices: 1
@@ -65,7 +67,7 @@ train:
   out_dir: models/tae
   metrics_file: metrics/train.json
   epochs: 4
-  batch_size: 8
+  batch_size: 4
   num_workers: 0
   seed: 0
   resume: false
@@ -132,6 +134,7 @@ enhance:
   batch_size: 1
   force: false
   label: null
+  mlflow: true
 evaluation:
   protocol: v4r
   rules: {}
@@ -231,6 +234,8 @@ models:
     exp_patch: 16
     exp_level: 0.6
     tv_on: mask
+    mask_gating: objectness
+    objectness_prior: 0.01
   tae_lloc0_0:
     _target_: tae.enhancers.load_enhancer
     name: tae
@@ -264,6 +269,8 @@ models:
     exp_patch: 16
     exp_level: 0.6
     tv_on: mask
+    mask_gating: objectness
+    objectness_prior: 0.01
   tae_lloc0_5:
     _target_: tae.enhancers.load_enhancer
     name: tae
@@ -297,6 +304,8 @@ models:
     exp_patch: 16
     exp_level: 0.6
     tv_on: mask
+    mask_gating: objectness
+    objectness_prior: 0.01
   tae_lloc1_0:
     _target_: tae.enhancers.load_enhancer
     name: tae
@@ -330,6 +339,8 @@ models:
     exp_patch: 16
     exp_level: 0.6
     tv_on: mask
+    mask_gating: objectness
+    objectness_prior: 0.01
   tae_lloc1_5:
     _target_: tae.enhancers.load_enhancer
     name: tae
@@ -363,6 +374,8 @@ models:
     exp_patch: 16
     exp_level: 0.6
     tv_on: mask
+    mask_gating: objectness
+    objectness_prior: 0.01
   tae_lloc2_0:
     _target_: tae.enhancers.load_enhancer
     name: tae
@@ -396,6 +409,8 @@ models:
     exp_patch: 16
     exp_level: 0.6
     tv_on: mask
+    mask_gating: objectness
+    objectness_prior: 0.01
 enhancers:
   none:
     _target_: tae.enhancers.load_enhancer
@@ -452,6 +467,8 @@ enhancers:
     exp_patch: 16
     exp_level: 0.6
     tv_on: mask
+    mask_gating: objectness
+    objectness_prior: 0.01
   tae_lloc0_0:
     _target_: tae.enhancers.load_enhancer
     name: tae
@@ -485,6 +502,8 @@ enhancers:
     exp_patch: 16
     exp_level: 0.6
     tv_on: mask
+    mask_gating: objectness
+    objectness_prior: 0.01
   tae_lloc0_5:
     _target_: tae.enhancers.load_enhancer
     name: tae
@@ -518,6 +537,8 @@ enhancers:
     exp_patch: 16
     exp_level: 0.6
     tv_on: mask
+    mask_gating: objectness
+    objectness_prior: 0.01
   tae_lloc1_0:
     _target_: tae.enhancers.load_enhancer
     name: tae
@@ -551,6 +572,8 @@ enhancers:
     exp_patch: 16
     exp_level: 0.6
     tv_on: mask
+    mask_gating: objectness
+    objectness_prior: 0.01
   tae_lloc1_5:
     _target_: tae.enhancers.load_enhancer
     name: tae
@@ -584,6 +607,8 @@ enhancers:
     exp_patch: 16
     exp_level: 0.6
     tv_on: mask
+    mask_gating: objectness
+    objectness_prior: 0.01
   tae_lloc2_0:
     _target_: tae.enhancers.load_enhancer
     name: tae
@@ -617,6 +642,8 @@ enhancers:
     exp_patch: 16
     exp_level: 0.6
     tv_on: mask
+    mask_gating: objectness
+    objectness_prior: 0.01
 trackers:
   kcf:
     _target_: tae.trackers.make_tracker
