@@ -26,5 +26,9 @@ lambda_spa: 0.0      # not in the paper's loss; off
 exp_patch: 16
 exp_level: 0.6
 tv_on: mask          # mask | gamma_map | output
-mask_gating: objectness   # objectness: M = O ⊙ f_CNN(concat(O, F)) (O detached); none: the paper's literal M = f_CNN(...)
+# Our choice where the paper is silent (README "Training TAE", tae.enhancers.tae docstring):
+# objectness: M = O ⊙ f_CNN(concat(O, F)) with O detached, so the background's gamma stays ≈ identity;
+# none: the paper's literal M = f_CNN(concat(O, F)), which the paper's loss drives to M = 1 everywhere
+# (NightSynth, budget=cpu: M in/out 1.00/1.00 vs 0.90/0.15 gated). Ignored without target_aware.
+mask_gating: objectness
 objectness_prior: 0.01    # objectness head's last bias = logit(0.01) (RetinaNet prior init); null: PyTorch default

@@ -26,6 +26,11 @@ gamma), +TA (``target_aware``), +TA+MC (both; the full TAE). ``lambda_loc`` is T
   L_loc); a logit-prior form σ(f + logit O) was not chosen because f_CNN's logit can outgrow
   any prior under L_exp's pull, which is the failure being fixed.
 
+  Measured (NightSynth, ``budget=cpu``): M inside/outside the box 0.90/0.15 (``none``: 1.00/1.00).
+  Limit: in the full TAE the GPP then puts all fusion weight on the Log curve (the only curve
+  that lifts the gated background toward L_exp's 0.6), so M stops reaching the output; in +TA
+  (gamma only) the target is lifted 0.29 and the background 0.04.
+
 ``objectness_prior`` (default 0.01) initialises the objectness head's bias to logit(prior), the
 RetinaNet prior init; with PyTorch's default init the head did not learn within the CPU budget.
 """
