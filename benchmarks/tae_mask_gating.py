@@ -4,9 +4,9 @@ fusion weights).
 
 Run (after ``tae prepare dataset=synth``):
 ``OMP_NUM_THREADS=2 PYTHONPATH=src python benchmarks/tae_mask_gating.py [--budget cpu]
-[--setting 'name=override override ...']``. The default settings are the shipped TAE
-(``objectness`` gating + prior init), the paper's literal mask with the prior init
-(``none``), and the pre-fix model (``none``, PyTorch default head init).
+[--setting 'name=override override ...']``. Without ``--setting`` it runs the README table's
+rows: full TAE before the fix (``none``, PyTorch default head init, batch 8), ``objectness``
+at batch 8, ``none`` and ``objectness`` (the shipped default), and the +TA variant with each.
 """
 
 from __future__ import annotations
@@ -20,10 +20,14 @@ from pathlib import Path
 from tae.stages import train
 from tae.stages.config import compose
 
+# the rows of the README's "Target awareness" table
 SETTINGS = {
-    "objectness": [],
-    "none": ["model.mask_gating=none"],
-    "none_default_init": ["model.mask_gating=none", "model.objectness_prior=null"],
+    "tae_before": ["model.mask_gating=none", "model.objectness_prior=null", "train.batch_size=8"],
+    "tae_objectness_batch8": ["train.batch_size=8"],
+    "tae_none": ["model.mask_gating=none"],
+    "tae_objectness": [],
+    "ta_none": ["model.multi_curve=false", "model.mask_gating=none"],
+    "ta_objectness": ["model.multi_curve=false"],
 }
 KEYS = ("mask_inside", "mask_outside", "luma_inside", "luma_outside", "lift_inside", "lift_outside",
         "objectness_iou", "weight_gamma", "weight_log", "weight_sigmoid", "loss_exp", "loss_loc")
