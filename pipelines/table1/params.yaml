@@ -51,6 +51,8 @@ model:
   exp_patch: 16
   exp_level: 0.6
   tv_on: mask
+  mask_gating: objectness
+  objectness_prior: 0.01
 trainer:
   accelerator: cpu
   devices: 1
@@ -67,7 +69,7 @@ train:
   out_dir: models/tae
   metrics_file: metrics/train.json
   epochs: 4
-  batch_size: 8
+  batch_size: 4
   num_workers: 0
   seed: 0
   resume: false
@@ -101,7 +103,7 @@ train_enhancer:
   init_weights: null
   epochs: 4
   steps: null
-  batch_size: 8
+  batch_size: 4
   data:
     sample_mode: null
     crop_size: 128
@@ -328,6 +330,8 @@ models:
     exp_patch: 16
     exp_level: 0.6
     tv_on: mask
+    mask_gating: objectness
+    objectness_prior: 0.01
 pipeline:
   benchmarks:
   - synth
