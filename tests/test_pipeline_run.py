@@ -92,11 +92,11 @@ def test_second_repro_changes_nothing(tiny_study):
     print(f"no-op dvc repro: {seconds:.1f} s")
 
 
-def test_mlflow_has_every_stage_and_metric(tiny_study):
+def test_mlflow_has_every_stage_and_metric(tiny_study, monkeypatch):
     import mlflow
 
     repo = tiny_study[0]
-    mlflow.set_tracking_uri(f"sqlite:///{repo}/mlflow.db")
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{repo}/mlflow.db")  # not set_tracking_uri: no global state
     runs = mlflow.search_runs(experiment_names=["tae"], output_format="list")
     parents = [r for r in runs if r.data.tags.get("tae.kind") == "pipeline"]
     assert len(parents) == 1, "one parent run per pipeline run"

@@ -5,8 +5,9 @@ from tae import tracking
 
 
 def _runs():
-    mlflow.set_tracking_uri(tracking.tracking_uri())
-    return mlflow.search_runs(experiment_names=["tae"], output_format="list")
+    with pytest.MonkeyPatch.context() as patch:  # the URI through the environment: no global MLflow state
+        patch.setenv("MLFLOW_TRACKING_URI", tracking.tracking_uri())
+        return mlflow.search_runs(experiment_names=["tae"], output_format="list")
 
 
 @pytest.fixture(scope="module")
