@@ -92,12 +92,11 @@ def test_second_repro_changes_nothing(tiny_study):
     print(f"no-op dvc repro: {seconds:.1f} s")
 
 
-def test_mlflow_has_every_stage_and_metric(tiny_study, monkeypatch):
-    import mlflow
+def test_mlflow_has_every_stage_and_metric(tiny_study):
+    from tae.tracking import search_runs
 
     repo = tiny_study[0]
-    monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{repo}/mlflow.db")  # not set_tracking_uri: no global state
-    runs = mlflow.search_runs(experiment_names=["tae"], output_format="list")
+    runs = search_runs(f"sqlite:///{repo}/mlflow.db")
     parents = [r for r in runs if r.data.tags.get("tae.kind") == "pipeline"]
     assert len(parents) == 1, "one parent run per pipeline run"
     children = [r for r in runs if r.data.tags.get("mlflow.parentRunId") == parents[0].info.run_id]

@@ -62,9 +62,9 @@ def test_track_writes_scorable_results_and_resumes_after_a_kill(tmp_path, bench,
     monkeypatch.chdir(tmp_path)  # the experiment's artifacts go under ./mlruns
     forced = track.run(compose(_argv(tmp_path, "tracker=kcf", "track.force=true", "track.mlflow=true")))
     assert forced.ran == ["seq0", "seq1", "seq2"] and _texts(out) == first
-    import mlflow
+    from tae.tracking import search_runs
 
-    runs = mlflow.search_runs(search_all_experiments=True, output_format="list")
+    runs = search_runs(f"sqlite:///{tmp_path / 'mlflow.db'}")
     (logged,) = [r for r in runs if r.data.tags.get("tae.kind") != "pipeline"]
     (parent,) = [r for r in runs if r.data.tags.get("tae.kind") == "pipeline"]
     assert logged.data.tags["mlflow.parentRunId"] == parent.info.run_id

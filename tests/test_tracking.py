@@ -1,13 +1,10 @@
-import mlflow
 import pytest
 
 from tae import tracking
 
 
 def _runs():
-    with pytest.MonkeyPatch.context() as patch:  # the URI through the environment: no global MLflow state
-        patch.setenv("MLFLOW_TRACKING_URI", tracking.tracking_uri())
-        return mlflow.search_runs(experiment_names=["tae"], output_format="list")
+    return tracking.search_runs(tracking.tracking_uri())
 
 
 @pytest.fixture(scope="module")

@@ -184,3 +184,20 @@ class StageRun:
 
 def _is_number(value: Any) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool) and value == value
+
+
+def search_runs(uri: str | None = None, experiment: str = DEFAULT_EXPERIMENT) -> list[Any]:
+    """Every run of ``experiment`` in the store at ``uri`` (explicit: no global MLflow state involved)."""
+    from mlflow.tracking import MlflowClient
+
+    client = MlflowClient(tracking_uri=uri or tracking_uri())
+    found = client.get_experiment_by_name(experiment)
+    if found is None:
+        return []
+    runs, token = [], None
+    while True:
+        page = client.search_runs([found.experiment_id], max_results=1000, page_token=token)
+        runs += list(page)
+        token = page.token
+        if not token:
+            return runs
