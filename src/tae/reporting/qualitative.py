@@ -96,17 +96,20 @@ def qualitative_strip(
 
 
 def tracks_for(
-    predictions: Mapping[str, Mapping[str, np.ndarray]], trackers: Seq[str], enhancer: str, baseline: str, colours: Seq[str]
+    predictions: Mapping[str, np.ndarray], trackers: Seq[str], enhancer: str, baseline: str, colours: Seq[str],
+    labels: Mapping[str, str] | None = None,
 ) -> list[BoxTrack]:
     """Tracks for one sequence: each tracker solid with ``enhancer`` and dashed with ``baseline``.
 
-    ``predictions[f"{tracker}/{enhancer}"]`` holds the sequence's boxes.
+    ``predictions[f"{tracker}/{enhancer}"]`` holds the sequence's boxes; ``labels`` maps tracker
+    and enhancer names to their display names.
     """
+    labels = labels or {}
     out = []
     for tracker, colour in zip(trackers, colours):
         for name, dashed in ((enhancer, False), (baseline, True)):
             key = f"{tracker}/{name}"
             if key in predictions:
-                label = f"{tracker}" + (f" (+{name})" if not dashed else "")
+                label = labels.get(tracker, tracker) + (f" (+{labels.get(name, name)})" if not dashed else "")
                 out.append(BoxTrack(label, np.asarray(predictions[key]), colour, dashed))
     return out

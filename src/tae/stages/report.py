@@ -92,7 +92,8 @@ def run(cfg: DictConfig) -> Path:
                 seq = benchmarks[str(bench)][name]
                 predictions = {f"{t}/{e}": _boxes(scored, Cell(bench, t, e), cfg, name)
                                for t in pipeline.trackers for e in (baseline, figure_enhancer)}
-                rows.append((seq, tracks_for(predictions, list(pipeline.trackers), figure_enhancer, baseline, COLOURS)))
+                rows.append((seq, tracks_for(predictions, list(pipeline.trackers), figure_enhancer, baseline, COLOURS,
+                                             {**labels, **tracker_labels})))
             qualitative_strip(rows, fig_dir / "qualitative.png", int(figures.qualitative.frames),
                               float(figures.qualitative.display_gamma))
 
