@@ -70,7 +70,6 @@ def run_tags(**tags: str | None) -> dict[str, str]:
         "git_sha": git_sha(),
         "dvc_stage": os.environ.get("DVC_STAGE", ""),
         "dvc_exp": os.environ.get("DVC_EXP_NAME", ""),
-        "mlflow.parentRunId": os.environ.get("TAE_PARENT_RUN_ID", ""),
     }
     base.update({k: str(v) for k, v in tags.items() if v is not None})
     return {k: v for k, v in base.items() if v}
@@ -118,6 +117,15 @@ def parent_run_id(client: Any, experiment_id: str, key: str) -> str:
     return run.info.run_id
 
 
+def pipeline_parent(experiment: str = DEFAULT_EXPERIMENT, uri: str | None = None) -> str:
+    """The id of this pipeline run's parent MLflow run: ``$TAE_PARENT_RUN_ID``, else found or created by key."""
+    from mlflow.tracking import MlflowClient
+
+    uri = uri or tracking_uri()
+    experiment_id = ensure_experiment(experiment, uri)
+    return os.environ.get("TAE_PARENT_RUN_ID") or parent_run_id(MlflowClient(tracking_uri=uri), experiment_id, pipeline_key())
+
+
 @contextmanager
 def stage_run(
     stage: str,
@@ -136,8 +144,7 @@ def stage_run(
     uri = tracking_uri()
     client = MlflowClient(tracking_uri=uri)
     experiment_id = ensure_experiment(experiment, uri)
-    parent = os.environ.get("TAE_PARENT_RUN_ID") or parent_run_id(client, experiment_id, pipeline_key())
-    all_tags = {**run_tags(**dict(tags or {})), "mlflow.parentRunId": parent, "dvc_stage": os.environ.get("DVC_STAGE") or stage}
+    all_tags = {**run_tags(**dict(tags or {})), "mlflow.parentRunId": pipeline_parent(experiment, uri), "dvc_stage": os.environ.get("DVC_STAGE") or stage}
     run = client.create_run(experiment_id, run_name=run_name or stage, tags=all_tags)
     handle = StageRun(client, run.info.run_id)
     if params:

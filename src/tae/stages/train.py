@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any
 
@@ -12,7 +11,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from tae.data import load_index, write_json_atomic
 from tae.enhancers import Enhancer, load_enhancer
-from tae.tracking import ensure_experiment, parent_run_id, pipeline_key, project_root, run_tags, tracking_uri
+from tae.tracking import pipeline_parent, project_root, run_tags, tracking_uri
 from tae.training import EnhancerDataModule, EnhancerModule, MlflowConfig, SampleDataModule, fit
 from tae.training.data import MissingInputError
 from tae.training.paired import PairedFolderDataModule
@@ -36,15 +35,6 @@ def build_enhancer(model_cfg: DictConfig) -> Enhancer:
     name = options.pop("name")
     weights = options.pop("weights", None)
     return load_enhancer(name, weights=weights, **options).train()
-
-
-def pipeline_parent(experiment: str) -> str:
-    """The pipeline's parent MLflow run (``$TAE_PARENT_RUN_ID`` or found/created by pipeline key)."""
-    from mlflow.tracking import MlflowClient
-
-    uri = tracking_uri()
-    experiment_id = ensure_experiment(experiment, uri)
-    return os.environ.get("TAE_PARENT_RUN_ID") or parent_run_id(MlflowClient(tracking_uri=uri), experiment_id, pipeline_key())
 
 
 def _refuse_ddp_in_multirun(strategy: str) -> None:

@@ -23,7 +23,8 @@ from tqdm import tqdm
 from tae.data.frames import write_frame
 from tae.data.index import write_json_atomic
 from tae.data.nightsynth.attributes import compute_attributes, ground_truth
-from tae.data.nightsynth.presets import ATTRIBUTE_NAMES, CATEGORIES, DARKSOT_COUNTS, PRESETS, Preset, resolve_preset
+from tae.data.darksot_spec import DARKSOT_COUNTS
+from tae.data.nightsynth.presets import ATTRIBUTE_NAMES, CATEGORIES, PRESETS, Preset, resolve_preset
 from tae.data.nightsynth.render import SequenceRenderer
 from tae.data.nightsynth.writer import (
     FRAME_DIRS,

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
-from tae.data.darksot_spec import DARKSOT_ATTRIBUTES, DARKSOT_CLASSES, DARKSOT_COUNTS
+from tae.data.darksot_spec import DARKSOT_ATTRIBUTES, DARKSOT_CLASSES
 
 ATTRIBUTE_NAMES = DARKSOT_ATTRIBUTES
 CATEGORIES = DARKSOT_CLASSES
