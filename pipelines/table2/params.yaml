@@ -157,6 +157,8 @@ track:
   n_jobs: 2
   isolate: true
   torch_threads: null
+  runtime: torch
+  onnx_cache: models/onnx_cache
   device: cpu
   channel_order: rgb
   force: false
@@ -168,6 +170,8 @@ enhance:
   n_jobs: 2
   isolate: true
   torch_threads: null
+  runtime: torch
+  onnx_cache: models/onnx_cache
   device: cpu
   channel_order: rgb
   batch_size: 1

@@ -1,8 +1,9 @@
 """Run one function over many independent items (sequences) in processes, isolating failures.
 
 Used by the ``enhance`` and ``track`` stages. Items run in a ``spawn`` process pool (no fork: torch and OpenMP thread pools do not survive a fork
-safely). Each worker limits torch and OpenCV to ``threads`` threads so ``n_jobs × threads``
-does not oversubscribe the machine. An exception in one item is captured with its traceback
+safely). Each worker limits torch and OpenCV to ``threads`` threads (default :func:`worker_threads`:
+never more than one thread where more could lose to one) and makes OpenMP wait passively, so
+``n_jobs × threads`` does not oversubscribe the machine. An exception in one item is captured with its traceback
 and the others go on; a worker that dies (killed, segfault) fails only the item that killed it
 (see ``run_jobs``). ``isolate=False`` with ``n_jobs=1`` runs in this process instead.
 
@@ -52,17 +53,88 @@ STOP_SECONDS = 4.0
 LOCK_NAME = ".tae.lock"
 
 
-def default_threads(n_jobs: int) -> int:
-    """Threads per worker so that ``n_jobs`` workers fill, not exceed, the CPU count."""
-    return max(1, (os.cpu_count() or 1) // max(1, n_jobs))
+WAIT_POLICY = "PASSIVE"
+"""``OMP_WAIT_POLICY`` of the workers (unless the user's environment sets one): an OpenMP thread
+that waits for work sleeps instead of spinning. libgomp (torch's OpenMP) otherwise spins for a
+while at every barrier; on a machine whose cores other processes also want, the spinning thread
+takes the core from the very thread it waits for, and TAE, with dozens of element-wise ops per
+forward pass, meets a barrier after each (``docs/enhancers.md``, "Inference runtimes and threads")."""
+
+
+def usable_cpus() -> int:
+    """CPUs this process may run on (its affinity mask where the OS has one, else the CPU count)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def _cpu_ticks() -> tuple[int, int] | None:
+    """(idle, total) jiffies of all CPUs from ``/proc/stat`` (``None`` where there is none)."""
+    try:
+        fields = Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]
+    except OSError:
+        return None
+    ticks = [int(v) for v in fields]
+    return ticks[3] + (ticks[4] if len(ticks) > 4 else 0), sum(ticks[:8])  # idle + iowait; guest is in user
+
+
+def idle_cpus(sample_s: float = 0.2) -> float:
+    """How many CPUs are idle now: the idle share of the CPU time over ``sample_s`` (``/proc/stat``)
+    times :func:`usable_cpus`; where ``/proc/stat`` is absent, the CPU count minus the 1-minute load."""
+    cpus = usable_cpus()
+    before = _cpu_ticks()
+    if before is None:
+        return max(0.0, cpus - os.getloadavg()[0])
+    time.sleep(sample_s)
+    after = _cpu_ticks()
+    idle, total = after[0] - before[0], after[1] - before[1]
+    return cpus * idle / total if total > 0 else float(cpus)
+
+
+def passive_waiting() -> bool:
+    """True when torch's OpenMP pool in this process waits passively: torch is not loaded yet (so
+    :func:`limit_threads` sets ``OMP_WAIT_POLICY`` before it is), or this process was started with
+    ``OMP_WAIT_POLICY=PASSIVE`` (libgomp reads the variable once, when torch loads it)."""
+    if "torch" not in sys.modules:
+        return True
+    try:
+        started_with = Path("/proc/self/environ").read_bytes().split(b"\0")
+    except OSError:
+        return os.environ.get("OMP_WAIT_POLICY", "").upper() == WAIT_POLICY
+    return f"OMP_WAIT_POLICY={WAIT_POLICY}".encode() in (v.upper() for v in started_with)
+
+
+def worker_threads(n_jobs: int, requested: int | None = None, in_process: bool = False,
+                   idle: float | None = None) -> int:
+    """Intra-op threads for each of ``n_jobs`` workers: ``requested`` when given, else 1 whenever more
+    than one thread could lose to one, else the workers' share of the idle CPUs.
+
+    One thread when ``n_jobs`` workers already fill the CPUs, when fewer than two CPUs per worker
+    are idle now (``idle``, default :func:`idle_cpus`: another busy process would deschedule one of a
+    worker's threads and the other waits for it at every op), or when the work runs in this
+    process (``in_process``) with torch already loaded with spinning waits (:func:`passive_waiting`).
+    The decision is made once, before the workers start; the workers' passive waiting
+    (:data:`WAIT_POLICY`) bounds the cost when the load rises later.
+    """
+    if requested:
+        return int(requested)
+    cpus = usable_cpus()
+    n_jobs = max(1, n_jobs)
+    if n_jobs >= cpus or (in_process and not passive_waiting()):
+        return 1
+    idle = idle_cpus() if idle is None else idle
+    return max(1, min(cpus // n_jobs, int(idle + 0.5) // n_jobs))
 
 
 def limit_threads(threads: int) -> None:
-    """Limit torch's (now, or when it is first imported here) and OpenCV's thread pools."""
+    """Limit torch's (now, or when it is first imported here) and OpenCV's thread pools, and make
+    OpenMP threads wait passively (:data:`WAIT_POLICY`) unless the environment says otherwise."""
     import cv2
 
     for variable in ("OMP_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[variable] = str(threads)  # read by torch at import: workers import it lazily
+    os.environ.setdefault("OMP_WAIT_POLICY", WAIT_POLICY)  # read by libgomp when torch loads it
     if "torch" in sys.modules:
         sys.modules["torch"].set_num_threads(threads)
     cv2.setNumThreads(threads)
@@ -292,7 +364,7 @@ def run_jobs(
     outcome = JobOutcome()
     if not items:
         return outcome
-    threads = threads or default_threads(n_jobs)
+    threads = worker_threads(n_jobs, threads, in_process=n_jobs <= 1 and not isolate)
     bar = tqdm(total=len(items), desc=desc, unit="seq", dynamic_ncols=True)
     start, frames = time.perf_counter(), 0
 

@@ -35,6 +35,7 @@ from tae.jobs import inputs_fingerprint
 if TYPE_CHECKING:  # torch loads where frames are enhanced, not where enhanced frames are read
     from tae.enhancers.base import Enhancer
     from tae.enhancers.online import ChannelOrder
+    from tae.enhancers.runtime import Runtime
 
 
 MANIFEST = "enhancer.json"
@@ -106,6 +107,8 @@ class EnhanceJob:
     channel_order: ChannelOrder = "rgb"
     batch_size: int = 1
     settings: Mapping[str, Any] | None = None  # recorded in the manifest once a first batch is written
+    runtime: Runtime = "torch"  # what runs the forward pass (``tae.enhancers.runtime``)
+    onnx_cache: Path | None = None  # where ``onnxruntime`` / ``auto`` keep their graphs
 
 
 def _fingerprint(seq: Sequence, settings: Mapping[str, Any] | None) -> str:
@@ -119,7 +122,8 @@ def enhance_sequence(job: EnhanceJob) -> int:
     seq = job.sequence
     inputs = _fingerprint(seq, job.settings)  # before reading: frames changed during the run make it stale
     time_file(job.root, seq.name).unlink(missing_ok=True)  # unfinished until the new frames are all written
-    online = OnlineEnhancer(job.make_enhancer(), job.device, job.channel_order, job.batch_size)
+    online = OnlineEnhancer(job.make_enhancer(), job.device, job.channel_order, job.batch_size, job.runtime,
+                            job.onnx_cache)
     paths = enhanced_frame_paths(job.root, seq)
     paths[0].parent.mkdir(parents=True, exist_ok=True)
     seconds: list[float] = []

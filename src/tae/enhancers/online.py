@@ -18,12 +18,14 @@ crops are BGR; the helper reorders exactly once in each direction.
 from __future__ import annotations
 
 from collections.abc import Sequence as SequenceOf
+from pathlib import Path
 from typing import Literal
 
 import numpy as np
 import torch
 
 from tae.enhancers.base import Enhancer
+from tae.enhancers.runtime import EnhancerRuntime, Runtime
 
 ChannelOrder = Literal["rgb", "bgr"]
 
@@ -42,7 +44,9 @@ class OnlineEnhancer:
     """Callable wrapper running ``enhancer`` on uint8 images (frames) or float 0–255 crops.
 
     ``device`` is where the network runs (``"cpu"``, ``"cuda"``, ``"cuda:1"``); ``batch_size``
-    bounds how many images go through one forward pass in ``enhance_images``.
+    bounds how many images go through one forward pass in ``enhance_images``. ``runtime``
+    (``torch`` | ``onnxruntime`` | ``auto``, with its graphs in ``onnx_cache``) is what runs the
+    forward pass (``tae.enhancers.runtime``); the conversions around it are the same for all.
     """
 
     def __init__(
@@ -51,12 +55,15 @@ class OnlineEnhancer:
         device: str = "cpu",
         channel_order: ChannelOrder = "rgb",
         batch_size: int = 1,
+        runtime: Runtime = "torch",
+        onnx_cache: str | Path | None = None,
     ) -> None:
         _check_order(channel_order, "channel_order")
         if batch_size < 1:
             raise ValueError(f"batch_size must be >= 1, got {batch_size}")
         self.device = torch.device(device)
         self.enhancer = enhancer.to(self.device).eval()
+        self.forward = EnhancerRuntime(self.enhancer, runtime, onnx_cache, str(self.device))
         self.channel_order = channel_order
         self.batch_size = int(batch_size)
         self.name = enhancer.name
@@ -72,7 +79,7 @@ class OnlineEnhancer:
         if flip:
             x = x.flip(1)
         with torch.inference_mode():
-            y = self.enhancer(x)
+            y = self.forward(x)
         return y.flip(1) if flip else y
 
     def enhance_images(self, images: SequenceOf[np.ndarray], input_order: ChannelOrder = "rgb") -> list[np.ndarray]:

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from tae.atomic import replacing
 from tae.enhancers.base import Enhancer
 
 
@@ -24,15 +25,13 @@ def export_onnx(
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     enhancer = enhancer.eval().float().cpu()
-    example = torch.rand(1, 3, height, width)
+    example = torch.rand(1, 3, height, width, generator=torch.Generator().manual_seed(0))  # leaves the global RNG alone
     axes = {"low": {0: "batch"}, "enhanced": {0: "batch"}}
-    tmp = path.with_name(f".{path.name}.tmp")
-    with torch.no_grad():
+    with torch.no_grad(), replacing(path) as tmp:  # a per-process temp name: workers may export the same file
         torch.onnx.export(
             enhancer, (example,), str(tmp), input_names=["low"], output_names=["enhanced"],
             dynamic_axes=axes if dynamic else None, opset_version=opset, dynamo=False,
         )
-    tmp.replace(path)
     return path
 
 

@@ -67,7 +67,19 @@ def enhancer_settings(cfg: DictConfig, stage: DictConfig) -> dict[str, Any]:
     settings = {"enhancer": OmegaConf.to_container(cfg.enhancer, resolve=True), "channel_order": stage.channel_order}
     if "batch_size" in stage:
         settings["batch_size"] = int(stage.batch_size)
+    if stage.get("runtime", "torch") != "torch":  # ONNX Runtime may move a value by one uint8 step
+        settings["runtime"] = str(stage.runtime)
     return settings
+
+
+def enhancer_runtime(stage: DictConfig) -> tuple[str, Path | None]:
+    """``stage.runtime`` (checked against ``stage.device``) and the folder of its ONNX graphs."""
+    from tae.enhancers.runtime import check_runtime
+
+    runtime = str(stage.get("runtime", "torch"))
+    check_runtime(runtime, str(stage.device))
+    cache = stage.get("onnx_cache")
+    return runtime, Path(str(cache)) if cache and runtime != "torch" else None
 
 
 def check_device(device: str) -> None:

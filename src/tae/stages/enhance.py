@@ -10,6 +10,7 @@ from tae.stages._runtime import (
     check_device,
     enhanced_root,
     enhancer_label,
+    enhancer_runtime,
     enhancer_settings,
     factory,
     load_benchmark,
@@ -24,6 +25,7 @@ EXAMPLES = (
     "tae enhance enhancer=gamma  # the test split of the prepared NightSynth",
     "tae enhance enhancer=tae enhancer.weights=models/tae/best.ckpt enhance.device=cuda",
     "tae enhance -m enhancer=gamma,clahe,he enhance.n_jobs=2",
+    "tae enhance enhancer=tae enhancer.weights=models/tae/best.ckpt enhance.runtime=auto  # ONNX Runtime where faster",
     "tae enhance --params params.yaml dataset=synth enhancer=tae enhance.label=tae  # as in dvc.yaml",
 )
 
@@ -37,6 +39,7 @@ def run(cfg: DictConfig) -> dict[str, int]:
     benchmark = load_benchmark(cfg)
     root = enhanced_root(cfg, benchmark, enhancer_label(cfg, stage))
     check_device(str(stage.device))
+    runtime, onnx_cache = enhancer_runtime(stage)
     make_enhancer = factory(cfg.enhancer)
     settings = enhancer_settings(cfg, stage)
     check_root(root, settings, bool(stage.force))
@@ -45,11 +48,11 @@ def run(cfg: DictConfig) -> dict[str, int]:
     with mlflow_stage("enhance", {"benchmark": benchmark.name, "enhancer": root.name}, bool(stage.mlflow)) as run:
         if run:
             run.log_params({"device": stage.device, "batch_size": stage.batch_size, "n_jobs": stage.n_jobs,
-                            "settings": settings})
+                            "runtime": runtime, "settings": settings})
         with output_lock(root) as lock:
             jobs = {
                 seq.name: EnhanceJob(seq, root, make_enhancer, str(stage.device), stage.channel_order,
-                                     int(stage.batch_size), settings)
+                                     int(stage.batch_size), settings, runtime, onnx_cache)
                 for seq in sequences
                 if stage.force or not is_enhanced(root, seq)
             }

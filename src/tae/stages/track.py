@@ -13,6 +13,7 @@ from tae.stages._runtime import (
     check_device,
     enhanced_root,
     enhancer_label,
+    enhancer_runtime,
     enhancer_settings,
     factory,
     load_benchmark,
@@ -29,6 +30,7 @@ EXAMPLES = (
     "tae track tracker=kcf enhancer=none  # the plain tracker on the prepared NightSynth",
     "tae track tracker=csrt enhancer=gamma  # reads the frames `tae enhance enhancer=gamma` wrote",
     "tae track tracker=csrt enhancer=tae track.mode=online track.enhance_at=crops",
+    "tae track tracker=csrt enhancer=tae track.mode=online track.enhance_at=search_region track.runtime=auto",
     "tae track -m tracker=kcf,csrt,mosse enhancer=none track.n_jobs=2",
     "tae track --params params.yaml dataset=synth tracker=csrt enhancer=tae track.label=tae",
 )
@@ -63,7 +65,10 @@ def run(cfg: DictConfig) -> TrackOutcome:
         if enhance_at not in probe.enhancer_hooks:
             raise ConfigError(f"tracker {probe.name!r} has no {enhance_at!r} hook (offers: {', '.join(probe.enhancer_hooks)})")
         check_device(str(stage.device))
+        runtime, onnx_cache = enhancer_runtime(stage)
         make_enhancer()  # fails on bad options before any worker starts
+    else:
+        runtime, onnx_cache = "torch", None
     out_dir = Path(cfg.paths.results) / benchmark.name / probe.label / label
     root = enhanced_root(cfg, benchmark, label)
     settings = {"tracker": OmegaConf.to_container(cfg.tracker, resolve=True), "mode": mode}
@@ -82,11 +87,11 @@ def run(cfg: DictConfig) -> TrackOutcome:
             seq = enhanced_sequence(root, seq)
         jobs.append(TrackJob(
             seq, out_dir, make_tracker, make_enhancer if mode == "online" else None, enhance_at,
-            str(stage.device), stage.channel_order, offline_s, mode, region, settings,
+            str(stage.device), stage.channel_order, offline_s, mode, region, runtime, onnx_cache, settings,
         ))
     meta = {"benchmark": benchmark.name, "tracker": probe.label, "enhancer": label, "mode": mode,
             "enhance_at": enhance_at if mode == "online" else None, "channel_order": stage.channel_order,
-            "device": str(stage.device), "n_jobs": int(stage.n_jobs), "split": stage.split,
+            "device": str(stage.device), "runtime": runtime if mode == "online" else None, "n_jobs": int(stage.n_jobs), "split": stage.split,
             "deterministic": probe.deterministic}
     with mlflow_stage("track", {"benchmark": benchmark.name, "tracker": probe.label, "enhancer": label},
                       bool(stage.mlflow)) as run:

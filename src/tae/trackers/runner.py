@@ -43,6 +43,7 @@ from tae.trackers.base import Hook, Tracker
 if TYPE_CHECKING:  # torch is imported only where an enhancer runs: OpenCV-only workers start fast
     from tae.enhancers.base import Enhancer
     from tae.enhancers.online import ChannelOrder
+    from tae.enhancers.runtime import Runtime
 
 
 @dataclass(frozen=True)
@@ -65,6 +66,10 @@ class TrackJob:
     mode: str = "none"
     search_region: dict[str, Any] | None = None
     """``SearchRegionEnhancer`` options (``crop_size``, ``context``, ``outside``) for ``enhance_at="search_region"``."""
+    runtime: Runtime = "torch"
+    """What runs the online enhancer's forward pass: ``torch`` | ``onnxruntime`` | ``auto`` (``tae.enhancers.runtime``)."""
+    onnx_cache: Path | None = None
+    """Where ``onnxruntime`` / ``auto`` keep their ONNX graphs."""
     settings: dict[str, Any] = field(default_factory=dict)
     """What produced the results (tracker and enhancer configs, mode, ...): recorded per sequence;
     a finished sequence made with other settings is redone, not silently kept."""
@@ -111,7 +116,8 @@ def track_sequence(job: TrackJob) -> int:
     if job.make_enhancer is not None:
         from tae.enhancers.online import OnlineEnhancer
 
-        online = OnlineEnhancer(job.make_enhancer(), job.device, job.channel_order)
+        online = OnlineEnhancer(job.make_enhancer(), job.device, job.channel_order, runtime=job.runtime,
+                                onnx_cache=job.onnx_cache)
         if job.enhance_at == "search_region":
             from tae.enhancers.search_region import SearchRegionEnhancer
 

@@ -1,0 +1,175 @@
+"""ONNX Runtime inference of any enhancer: parity with PyTorch, the graph cache, `auto`, the config keys."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from tae.enhancers import load_enhancer
+from tae.enhancers.base import Enhancer
+from tae.enhancers.online import OnlineEnhancer
+from tae.enhancers.runtime import EnhancerRuntime, OnnxSessions, RuntimeMismatch, enhancer_fingerprint
+from tae.errors import ConfigError
+
+torch.set_num_threads(1)
+SIZES = [(37, 53), (64, 64), (48, 80)]  # 37x53: no side a multiple of any enhancer's padding
+
+
+def _perturbed(name: str) -> Enhancer:
+    """``name`` with its weights moved off the init (a uniform GPP or identity curves would hide errors)."""
+    torch.manual_seed(3)
+    model = load_enhancer(name)
+    with torch.no_grad():
+        for p in model.parameters():
+            p.add_(0.05 * torch.randn_like(p))
+    return model
+
+
+@pytest.mark.parametrize("name", ["tae", "zero_dce_pp"])
+def test_onnxruntime_matches_pytorch_on_every_size(tmp_path, name):
+    model = _perturbed(name)
+    runtime = EnhancerRuntime(model, "onnxruntime", tmp_path)
+    for h, w in SIZES:
+        for batch in (2, 1):  # the batch axis is symbolic: one graph serves both
+            x = torch.rand(batch, 3, h, w, generator=torch.Generator().manual_seed(h + batch)) * 0.4
+            with torch.inference_mode():
+                got, want = runtime(x), model(x)
+            assert got.shape == want.shape == x.shape
+            assert float((got - want).abs().max()) <= 1e-5
+            assert got.min() >= 0.0 and got.max() <= 1.0
+    assert runtime.choices == {size: "onnxruntime" for size in SIZES}
+    assert sorted(p.name for p in tmp_path.glob("*.onnx")) == sorted(runtime.onnx.path(*s).name for s in SIZES)
+    assert not list(tmp_path.glob(".*"))  # no temp files left
+
+
+def test_online_enhancer_frames_and_crops_agree_across_runtimes(tmp_path):
+    model = _perturbed("tae")
+    torch_path = OnlineEnhancer(model)
+    onnx_path = OnlineEnhancer(model, runtime="onnxruntime", onnx_cache=tmp_path)
+    rng = np.random.default_rng(0)
+    frames = [rng.integers(0, 90, (45, 61, 3), dtype=np.uint8) for _ in range(2)]
+    for a, b in zip(torch_path.enhance_images(frames), onnx_path.enhance_images(frames)):
+        assert a.dtype == b.dtype == np.uint8 and np.abs(a.astype(int) - b.astype(int)).max() <= 1
+    crops = torch.from_numpy(rng.uniform(0, 80, (1, 3, 31, 31)).astype(np.float32))
+    diff = onnx_path.enhance_crops(crops) - torch_path.enhance_crops(crops)
+    assert float(diff.abs().max()) <= 255 * 1e-5
+
+
+def test_the_cache_is_reused_and_keyed_by_weights_and_settings(tmp_path, monkeypatch):
+    model = _perturbed("zero_dce_pp")
+    x = torch.rand(1, 3, 40, 40) * 0.3
+    first = EnhancerRuntime(model, "onnxruntime", tmp_path)
+    first(x)
+    (graph,) = tmp_path.glob("*.onnx")
+
+    def no_export(*args, **kwargs):
+        raise AssertionError("the cached graph should have been reused")
+
+    monkeypatch.setattr("tae.models.export.export_onnx", no_export)
+    again = EnhancerRuntime(model, "onnxruntime", tmp_path)
+    with torch.inference_mode():
+        assert float((again(x) - model(x)).abs().max()) <= 1e-5 and again.onnx.path(40, 40) == graph
+
+    fingerprint = enhancer_fingerprint(model)
+    other_weights = load_enhancer("zero_dce_pp")
+    other_setting = _perturbed("zero_dce_pp")
+    other_setting.scale_factor = 6  # a plain attribute forward reads, not a tensor
+    assert len({fingerprint, enhancer_fingerprint(other_weights), enhancer_fingerprint(other_setting)}) == 3
+    assert enhancer_fingerprint(_perturbed("zero_dce_pp")) == fingerprint
+
+
+class _Traced(Enhancer):
+    """Multiplies by the input's mean as a Python float: the trace freezes it, so ONNX is wrong elsewhere."""
+
+    name = "traced"
+
+    def enhance(self, x: torch.Tensor) -> torch.Tensor:
+        return x * float(x.mean()) * 2
+
+
+def test_a_graph_that_differs_is_an_error_or_stays_on_torch(tmp_path):
+    x = torch.full((1, 3, 8, 8), 0.1)
+    with pytest.raises(RuntimeMismatch, match=r"traced.*8x8.*differs from PyTorch"):
+        EnhancerRuntime(_Traced(), "onnxruntime", tmp_path)(x)
+    auto = EnhancerRuntime(_Traced(), "auto", tmp_path)
+    assert torch.equal(auto(x), _Traced()(x)) and auto.choices == {(8, 8): "torch"}
+
+
+def test_an_enhancer_without_a_graph_stays_on_torch_under_auto(tmp_path):
+    clahe = load_enhancer("clahe")  # OpenCV inside: no ONNX graph reproduces it
+    x = torch.rand(1, 3, 24, 24)
+    auto = EnhancerRuntime(clahe, "auto", tmp_path)
+    assert torch.equal(auto(x), clahe(x)) and auto.choices == {(24, 24): "torch"}
+
+
+class _SlowTorch(Enhancer):
+    """Python-side sleep in ``enhance``: PyTorch pays it on every call, the traced graph never."""
+
+    name = "slow_torch"
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.gain = torch.nn.Parameter(torch.tensor(1.5))
+
+    def enhance(self, x: torch.Tensor) -> torch.Tensor:
+        time.sleep(0.01)
+        return x * self.gain
+
+
+def test_auto_takes_onnxruntime_only_where_it_is_faster(tmp_path, monkeypatch):
+    x = torch.rand(1, 3, 16, 16) * 0.5
+    fast = EnhancerRuntime(_SlowTorch(), "auto", tmp_path, timing_passes=3)
+    fast(x)
+    assert fast.choices == {(16, 16): "onnxruntime"}
+
+    run_session = OnnxSessions.__call__
+
+    def slow_session(self, batch):
+        time.sleep(0.05)
+        return run_session(self, batch)
+
+    monkeypatch.setattr(OnnxSessions, "__call__", slow_session)
+    slow = EnhancerRuntime(_SlowTorch(), "auto", tmp_path, timing_passes=3)
+    slow(x)
+    assert slow.choices == {(16, 16): "torch"}
+
+
+def test_bad_runtime_settings_fail_in_one_line(tmp_path):
+    model = load_enhancer("zero_dce_pp")
+    with pytest.raises(ConfigError, match="runtime must be one of torch, onnxruntime, auto"):
+        EnhancerRuntime(model, "tensorrt", tmp_path)  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="CPU only"):
+        EnhancerRuntime(model, "onnxruntime", tmp_path, device="cuda")
+    with pytest.raises(ConfigError, match="cache folder"):
+        EnhancerRuntime(model, "auto", None)
+    assert EnhancerRuntime(model, "auto", tmp_path, device="cuda").runtime == "torch"  # auto: torch on a GPU
+
+
+def test_enhance_and_track_stages_select_the_runtime(tmp_path):
+    from tae.data import read_frame
+    from tae.stages import enhance, track
+    from tae.stages.config import compose
+    from tiny_benchmark import make_tiny_benchmark
+
+    make_tiny_benchmark(tmp_path / "prepared", n_sequences=1, n_frames=3)
+    weights = tmp_path / "zdce.pth"
+    torch.save(_perturbed("zero_dce_pp").state_dict(), weights)
+    common = ["++dataset.name=tiny", f"paths.prepared={tmp_path / 'prepared'}", f"paths.data={tmp_path / 'data'}",
+              f"paths.results={tmp_path / 'results'}", f"paths.models={tmp_path / 'models'}", "enhance.isolate=false",
+              "track.isolate=false", "enhance.mlflow=false", "track.mlflow=false", "enhancer=zero_dce_pp",
+              f"enhancer.weights={weights}"]
+    enhance.run(compose([*common, "enhance.label=zdce_torch"]))
+    enhance.run(compose([*common, "enhance.label=zdce_ort", "enhance.runtime=onnxruntime"]))
+    root = tmp_path / "data" / "enhanced" / "tiny"
+    assert (tmp_path / "models" / "onnx_cache").is_dir() and list((tmp_path / "models" / "onnx_cache").glob("*.onnx"))
+    assert '"runtime": "onnxruntime"' in (root / "zdce_ort" / "enhancer.json").read_text()
+    assert '"runtime"' not in (root / "zdce_torch" / "enhancer.json").read_text()
+    for frame in sorted((root / "zdce_torch" / "seq0").glob("*.png")):
+        a, b = read_frame(frame).astype(int), read_frame(root / "zdce_ort" / "seq0" / frame.name).astype(int)
+        assert np.abs(a - b).max() <= 1
+    outcome = track.run(compose([*common, "tracker=kcf", "track.mode=online", "track.runtime=auto"]))
+    assert not outcome.failures and outcome.summary["runtime"] == "auto"
