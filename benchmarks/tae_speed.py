@@ -1,4 +1,4 @@
-"""TAE speed: inference per variant and against Zero-DCE++ and the U-Net TAE, 1 vs 2 threads; training crops/s.
+"""TAE speed: inference per variant, against Zero-DCE++ and the U-Net TAE, per runtime and thread setting; training crops/s.
 
 Run: ``OMP_NUM_THREADS=2 PYTHONPATH=src:benchmarks python benchmarks/tae_speed.py [--device cpu|cuda]``.
 Inference MACs and times come from ``enhancer_speed.measure`` (FlopCounterMode, FLOPs / 2, at
@@ -7,12 +7,24 @@ The comparison table times, in the same run and thread setting, the default TAE 
 backbone), the U-Net TAE (``conf/model/tae_unet.yaml``) and Zero-DCE++ on a 256² crop and a
 640x360 frame, with 1 and with 2 intra-op threads, and prints the ratios the budget is stated in.
 ``uptime``'s load is printed with the figures: on a shared machine absolute times vary 2-4x.
+
+The runtime table (``--competitors N`` busy-loop processes run beside it, default 1) times TAE and
+Zero-DCE++ at both sizes under PyTorch and ONNX Runtime (``tae.enhancers.runtime``) with 1 thread,
+2 threads waiting actively (libgomp's spinning default; ORT's spinning pool), 2 threads waiting
+passively, and the threads ``tae.jobs.worker_threads`` picks; each setting runs in a fresh process
+(libgomp reads ``OMP_WAIT_POLICY`` once), ``--rounds`` times interleaved, median of the rounds'
+medians. The ``n_jobs=2`` rows run two such processes at once (the runner's two workers) and give
+their mean time per pass. The goals are then checked against these figures.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -23,7 +35,9 @@ import torch
 from tae.data import Benchmark, Sequence, write_frame
 from enhancer_speed import measure
 from tae.enhancers import load_enhancer
+from tae.enhancers.runtime import EnhancerRuntime
 from tae.enhancers.tae import variant_options
+from tae.jobs import WAIT_POLICY, worker_threads
 from tae.training import EnhancerDataModule, EnhancerModule
 
 VARIANTS = ("baseline", "ta", "ta_mc")
@@ -98,7 +112,132 @@ def compare(device: torch.device, repeats: int, threads: tuple[int, ...]) -> dic
     return times
 
 
+GOAL_CROP_MS, GOAL_FRAME_MS, GOAL_RATIO = 33.0, 100.0, 5.0
+RUNTIME_MODELS = ("tae", "zero_dce_pp")
+SETTINGS = {  # label: (runtime, threads or "rule", wait policy, processes at once)
+    "torch, 1 thread": ("torch", 1, "passive", 1),
+    "torch, 2 threads, spinning": ("torch", 2, "active", 1),
+    "torch, 2 threads, passive": ("torch", 2, "passive", 1),
+    "torch, rule": ("torch", "rule", "passive", 1),
+    "onnxruntime, 1 thread": ("onnxruntime", 1, "passive", 1),
+    "onnxruntime, 2 threads, spinning": ("onnxruntime", 2, "active", 1),
+    "onnxruntime, 2 threads, passive": ("onnxruntime", 2, "passive", 1),
+    "onnxruntime, rule": ("onnxruntime", "rule", "passive", 1),
+    "torch, n_jobs=2 x 1 thread": ("torch", 1, "passive", 2),
+    "torch, n_jobs=2 x 2 threads, spinning": ("torch", 2, "active", 2),
+    "torch, n_jobs=2 x rule": ("torch", "rule2", "passive", 2),
+    "onnxruntime, n_jobs=2 x rule": ("onnxruntime", "rule2", "passive", 2),
+}
+
+
+def runtime_model(name: str, runtime: str, cache: Path) -> EnhancerRuntime:
+    """The seeded model ``name`` behind ``runtime`` (same seed, same weights: one cached graph per size)."""
+    torch.manual_seed(0)
+    return EnhancerRuntime(load_enhancer(name).eval(), runtime, cache)  # type: ignore[arg-type]
+
+
+def child(runtime: str, threads: int, repeats: int, cache: Path, spinning: bool) -> None:
+    """One setting in this fresh process: median ms per model and size, as JSON on stdout."""
+    torch.set_num_threads(threads)
+    out = {}
+    with torch.inference_mode():
+        for name in RUNTIME_MODELS:
+            model = runtime_model(name, runtime, cache)
+            if model.onnx is not None:
+                model.onnx.spinning = spinning
+            for size, (h, w) in SIZES.items():
+                x = torch.rand(1, 3, h, w, generator=torch.Generator().manual_seed(0)) * 0.3
+                model(x)  # first pass: the parity check against PyTorch (onnxruntime)
+                model(x)
+                times = []
+                for _ in range(repeats):
+                    tic = time.perf_counter()
+                    model(x)
+                    times.append(time.perf_counter() - tic)
+                out[f"{name} {size}"] = 1e3 * statistics.median(times)
+    print(json.dumps({"threads": threads, "ms": out}))
+
+
+def run_setting(setting: tuple, repeats: int, cache: Path) -> dict:
+    """Start the setting's process(es); returns the threads used and the mean of their medians."""
+    runtime, threads, wait, processes = setting
+    if threads in ("rule", "rule2"):
+        threads = worker_threads(processes)
+    env = {k: v for k, v in os.environ.items() if k not in ("OMP_NUM_THREADS", "OMP_WAIT_POLICY")}
+    env["OMP_NUM_THREADS"] = str(threads)
+    if wait == "passive":
+        env["OMP_WAIT_POLICY"] = WAIT_POLICY
+    command = [sys.executable, __file__, "--child", runtime, str(threads), "--repeats", str(repeats),
+               "--cache", str(cache)]
+    if runtime == "onnxruntime" and wait == "active":
+        command.append("--spin")
+    procs = [subprocess.Popen(command, env=env, stdout=subprocess.PIPE, text=True) for _ in range(processes)]
+    results = [json.loads(p.communicate()[0].strip().splitlines()[-1]) for p in procs]
+    keys = results[0]["ms"]
+    return {"threads": threads, "ms": {k: statistics.mean(r["ms"][k] for r in results) for k in keys}}
+
+
+def runtime_table(rounds: int, repeats: int, competitors: int) -> dict[str, dict[str, float]]:
+    """Median over ``rounds`` interleaved rounds of every setting, beside ``competitors`` busy loops."""
+    with tempfile.TemporaryDirectory() as tmp:
+        cache = Path(tmp)
+        for name in RUNTIME_MODELS:  # export once here, so no child times an export
+            model = runtime_model(name, "onnxruntime", cache)
+            for h, w in SIZES.values():
+                with torch.inference_mode():
+                    model(torch.rand(1, 3, h, w) * 0.3)
+        busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(competitors)]
+        try:
+            print(f"\nruntimes and threads beside {competitors} busy-loop process(es); load before {os.getloadavg()}")
+            runs: dict[str, list[dict]] = {label: [] for label in SETTINGS}
+            for _ in range(rounds):
+                for label, setting in SETTINGS.items():
+                    runs[label].append(run_setting(setting, repeats, cache))
+        finally:
+            for process in busy:
+                process.kill()
+                process.wait()
+    table = {}
+    for label, results in runs.items():
+        table[label] = {k: statistics.median(r["ms"][k] for r in results) for k in results[0]["ms"]}
+        table[label]["threads"] = results[0]["threads"]
+    columns = [f"{name} {size}" for name in RUNTIME_MODELS for size in SIZES]
+    print("\n| setting | threads | " + " | ".join(f"ms {c}" for c in columns) + " |")
+    print("|---|---|" + "---|" * len(columns))
+    for label, row in table.items():
+        print(f"| {label} | {row['threads']:.0f} | " + " | ".join(f"{row[c]:.1f}" for c in columns) + " |")
+    print(f"load after {os.getloadavg()}")
+    return table
+
+
+def print_goals(table: dict[str, dict[str, float]]) -> None:
+    """The speed goals against the runtime table, for each runtime."""
+    crop, frame = (f"tae {s}" for s in SIZES)
+    print()
+    for runtime in ("torch", "onnxruntime"):
+        two = min((table[f"{runtime}, 2 threads, passive"][crop], table[f"{runtime}, rule"][crop]))
+        one = table[f"{runtime}, 1 thread"]
+        ratio = one[crop] / one["zero_dce_pp 256²"]
+        best_frame = min(table[f"{runtime}, {k}"][frame] for k in ("1 thread", "2 threads, passive", "rule"))
+        print(f"{runtime}: TAE 256² on 2 threads {two:.1f} ms (goal <= {GOAL_CROP_MS:.0f}: "
+              f"{'met' if two <= GOAL_CROP_MS else 'missed'}); TAE / Zero-DCE++ on 1 thread {ratio:.2f} "
+              f"(goal <= {GOAL_RATIO:.0f}: {'met' if ratio <= GOAL_RATIO else 'missed'}); TAE 640x360 best "
+              f"{best_frame:.1f} ms (goal <= {GOAL_FRAME_MS:.0f}: {'met' if best_frame <= GOAL_FRAME_MS else 'missed'})")
+    base = table["torch, 1 thread"][crop]
+    print("TAE 256² relative to torch on 1 thread: " + ", ".join(
+        f"{label} {row[crop] / base:.2f}" for label, row in table.items()))
+
+
 def main() -> None:
+    if "--child" in sys.argv:
+        parser = argparse.ArgumentParser()
+        parser.add_argument("--child", nargs=2)
+        parser.add_argument("--repeats", type=int)
+        parser.add_argument("--cache", type=Path)
+        parser.add_argument("--spin", action="store_true")
+        args = parser.parse_args()
+        child(args.child[0], int(args.child[1]), args.repeats, args.cache, args.spin)
+        return
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--repeats", type=int, default=9)
@@ -107,9 +246,16 @@ def main() -> None:
     parser.add_argument("--train-crop", type=int, default=256)
     parser.add_argument("--workers", type=int, default=0)
     parser.add_argument("--skip-training", action="store_true")
+    parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds of the runtime table")
+    parser.add_argument("--competitors", type=int, default=1, help="busy-loop processes beside the runtime table")
+    parser.add_argument("--only-runtimes", action="store_true", help="the runtime table and the goals only")
     args = parser.parse_args()
     device = torch.device(args.device)
     print(f"device {args.device}, torch {torch.__version__}, load average {os.getloadavg()}")
+    if device.type == "cpu":
+        print_goals(runtime_table(args.rounds, args.repeats, args.competitors))
+    if args.only_runtimes:
+        return
     torch.set_num_threads(1)
     print("\n| variant (default backbone) | params | GMAC 256² | GMAC 640x360 | ms 256², 1 thread |")
     print("|---|---|---|---|---|")

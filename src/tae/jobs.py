@@ -69,27 +69,7 @@ def usable_cpus() -> int:
         return os.cpu_count() or 1
 
 
-def _cpu_ticks() -> tuple[int, int] | None:
-    """(idle, total) jiffies of all CPUs from ``/proc/stat`` (``None`` where there is none)."""
-    try:
-        fields = Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:]
-    except OSError:
-        return None
-    ticks = [int(v) for v in fields]
-    return ticks[3] + (ticks[4] if len(ticks) > 4 else 0), sum(ticks[:8])  # idle + iowait; guest is in user
-
-
-def idle_cpus(sample_s: float = 0.2) -> float:
-    """How many CPUs are idle now: the idle share of the CPU time over ``sample_s`` (``/proc/stat``)
-    times :func:`usable_cpus`; where ``/proc/stat`` is absent, the CPU count minus the 1-minute load."""
-    cpus = usable_cpus()
-    before = _cpu_ticks()
-    if before is None:
-        return max(0.0, cpus - os.getloadavg()[0])
-    time.sleep(sample_s)
-    after = _cpu_ticks()
-    idle, total = after[0] - before[0], after[1] - before[1]
-    return cpus * idle / total if total > 0 else float(cpus)
+_STARTING_ENVIRONMENT = Path("/proc/self/environ")  # as the process was started (putenv does not change it)
 
 
 def passive_waiting() -> bool:
@@ -99,32 +79,28 @@ def passive_waiting() -> bool:
     if "torch" not in sys.modules:
         return True
     try:
-        started_with = Path("/proc/self/environ").read_bytes().split(b"\0")
+        started_with = _STARTING_ENVIRONMENT.read_bytes().split(b"\0")
     except OSError:
         return os.environ.get("OMP_WAIT_POLICY", "").upper() == WAIT_POLICY
     return f"OMP_WAIT_POLICY={WAIT_POLICY}".encode() in (v.upper() for v in started_with)
 
 
-def worker_threads(n_jobs: int, requested: int | None = None, in_process: bool = False,
-                   idle: float | None = None) -> int:
-    """Intra-op threads for each of ``n_jobs`` workers: ``requested`` when given, else 1 whenever more
-    than one thread could lose to one, else the workers' share of the idle CPUs.
+def worker_threads(n_jobs: int, requested: int | None = None, in_process: bool = False) -> int:
+    """Intra-op threads for each of ``n_jobs`` workers: ``requested`` when given, else the workers'
+    share of the CPUs (:func:`usable_cpus` // ``n_jobs``, at least 1), waiting passively.
 
-    One thread when ``n_jobs`` workers already fill the CPUs, when fewer than two CPUs per worker
-    are idle now (``idle``, default :func:`idle_cpus`: another busy process would deschedule one of a
-    worker's threads and the other waits for it at every op), or when the work runs in this
-    process (``in_process``) with torch already loaded with spinning waits (:func:`passive_waiting`).
-    The decision is made once, before the workers start; the workers' passive waiting
-    (:data:`WAIT_POLICY`) bounds the cost when the load rises later.
+    Passive waiting is what makes more than one thread safe: with it, 2 threads beside a busy
+    process on 2 cores take TAE's 256² crop in 0.4-0.5x the time of 1 thread (fair CPU shares per
+    thread), while spinning waits take 5-10x (``benchmarks/tae_speed.py``). So the share drops to 1
+    where the waiting cannot be passive: work run in this process (``in_process``) after torch was
+    loaded with spinning waits (:func:`passive_waiting`). ``n_jobs`` workers never hold more
+    threads than there are CPUs.
     """
     if requested:
         return int(requested)
-    cpus = usable_cpus()
-    n_jobs = max(1, n_jobs)
-    if n_jobs >= cpus or (in_process and not passive_waiting()):
+    if in_process and not passive_waiting():
         return 1
-    idle = idle_cpus() if idle is None else idle
-    return max(1, min(cpus // n_jobs, int(idle + 0.5) // n_jobs))
+    return max(1, usable_cpus() // max(1, n_jobs))
 
 
 def limit_threads(threads: int) -> None:

@@ -102,10 +102,13 @@ def enhancer_fingerprint(enhancer: Enhancer, opset: int = OPSET) -> str:
 class OnnxSessions:
     """ONNX Runtime sessions of one enhancer, one per input H x W, exported on first use into ``cache_dir``."""
 
-    def __init__(self, enhancer: Enhancer, cache_dir: str | Path, threads: int | None = None, opset: int = OPSET) -> None:
+    def __init__(self, enhancer: Enhancer, cache_dir: str | Path, threads: int | None = None, opset: int = OPSET,
+                 spinning: bool = False) -> None:
         self.enhancer = enhancer.eval()
         self.cache_dir = Path(cache_dir)
         self.threads = threads
+        self.spinning = spinning
+        """ORT's idle intra-op threads spin (its default) instead of sleeping; off: see the module docstring."""
         self.opset = opset
         self.fingerprint = enhancer_fingerprint(enhancer, opset)
         self.sessions: dict[tuple[int, int], Any] = {}
@@ -120,7 +123,7 @@ class OnnxSessions:
         options = ort.SessionOptions()
         options.intra_op_num_threads = self.threads or torch.get_num_threads()
         options.inter_op_num_threads = 1
-        options.add_session_config_entry("session.intra_op.allow_spinning", "0")
+        options.add_session_config_entry("session.intra_op.allow_spinning", "1" if self.spinning else "0")
         options.log_severity_level = 3  # no warnings about unused initialisers on every session
         return ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
 
