@@ -10,8 +10,8 @@ backbone), the U-Net TAE (``conf/model/tae_unet.yaml``) and Zero-DCE++ on a 256�
 
 The runtime table (``--competitors N`` busy-loop processes run beside it, default 1) times TAE and
 Zero-DCE++ at both sizes under PyTorch and ONNX Runtime (``tae.enhancers.runtime``) with 1 thread,
-2 threads waiting actively (libgomp's spinning default; ORT's spinning pool), 2 threads waiting
-passively, and the threads ``tae.jobs.worker_threads`` picks; each setting runs in a fresh process
+2 threads waiting actively (libgomp's spinning default; ORT's spinning pool), and the threads
+``tae.jobs.worker_threads`` picks, waiting passively (2 for one worker here); each setting runs in a fresh process
 (libgomp reads ``OMP_WAIT_POLICY`` once), ``--rounds`` times interleaved, median of the rounds'
 medians. The ``n_jobs=2`` rows run two such processes at once (the runner's two workers) and give
 their mean time per pass. The goals are then checked against these figures.
@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import statistics
 import subprocess
 import sys
@@ -117,16 +118,13 @@ RUNTIME_MODELS = ("tae", "zero_dce_pp")
 SETTINGS = {  # label: (runtime, threads or "rule", wait policy, processes at once)
     "torch, 1 thread": ("torch", 1, "passive", 1),
     "torch, 2 threads, spinning": ("torch", 2, "active", 1),
-    "torch, 2 threads, passive": ("torch", 2, "passive", 1),
-    "torch, rule": ("torch", "rule", "passive", 1),
+    "torch, rule (n_jobs=1)": ("torch", "rule", "passive", 1),
     "onnxruntime, 1 thread": ("onnxruntime", 1, "passive", 1),
     "onnxruntime, 2 threads, spinning": ("onnxruntime", 2, "active", 1),
-    "onnxruntime, 2 threads, passive": ("onnxruntime", 2, "passive", 1),
-    "onnxruntime, rule": ("onnxruntime", "rule", "passive", 1),
-    "torch, n_jobs=2 x 1 thread": ("torch", 1, "passive", 2),
-    "torch, n_jobs=2 x 2 threads, spinning": ("torch", 2, "active", 2),
-    "torch, n_jobs=2 x rule": ("torch", "rule2", "passive", 2),
-    "onnxruntime, n_jobs=2 x rule": ("onnxruntime", "rule2", "passive", 2),
+    "onnxruntime, rule (n_jobs=1)": ("onnxruntime", "rule", "passive", 1),
+    "torch, n_jobs=2 x 2 threads, passive": ("torch", 2, "passive", 2),
+    "torch, n_jobs=2 x rule": ("torch", "rule", "passive", 2),
+    "onnxruntime, n_jobs=2 x rule": ("onnxruntime", "rule", "passive", 2),
 }
 
 
@@ -161,7 +159,7 @@ def child(runtime: str, threads: int, repeats: int, cache: Path, spinning: bool)
 def run_setting(setting: tuple, repeats: int, cache: Path) -> dict:
     """Start the setting's process(es); returns the threads used and the mean of their medians."""
     runtime, threads, wait, processes = setting
-    if threads in ("rule", "rule2"):
+    if threads == "rule":
         threads = worker_threads(processes)
     env = {k: v for k, v in os.environ.items() if k not in ("OMP_NUM_THREADS", "OMP_WAIT_POLICY")}
     env["OMP_NUM_THREADS"] = str(threads)
@@ -187,12 +185,14 @@ def runtime_table(rounds: int, repeats: int, competitors: int) -> dict[str, dict
                 with torch.inference_mode():
                     model(torch.rand(1, 3, h, w) * 0.3)
         busy = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(competitors)]
+        signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # a timeout's SIGTERM still stops the busy loops
         try:
             print(f"\nruntimes and threads beside {competitors} busy-loop process(es); load before {os.getloadavg()}")
             runs: dict[str, list[dict]] = {label: [] for label in SETTINGS}
-            for _ in range(rounds):
+            for round_ in range(rounds):
                 for label, setting in SETTINGS.items():
                     runs[label].append(run_setting(setting, repeats, cache))
+                    print(f"round {round_ + 1}, {label}: " + json.dumps(runs[label][-1]), flush=True)
         finally:
             for process in busy:
                 process.kill()
@@ -215,10 +215,10 @@ def print_goals(table: dict[str, dict[str, float]]) -> None:
     crop, frame = (f"tae {s}" for s in SIZES)
     print()
     for runtime in ("torch", "onnxruntime"):
-        two = min((table[f"{runtime}, 2 threads, passive"][crop], table[f"{runtime}, rule"][crop]))
-        one = table[f"{runtime}, 1 thread"]
+        rule, one = table[f"{runtime}, rule (n_jobs=1)"], table[f"{runtime}, 1 thread"]
+        two = rule[crop] if rule["threads"] == 2 else table[f"{runtime}, 2 threads, spinning"][crop]
         ratio = one[crop] / one["zero_dce_pp 256²"]
-        best_frame = min(table[f"{runtime}, {k}"][frame] for k in ("1 thread", "2 threads, passive", "rule"))
+        best_frame = min(rule[frame], one[frame])
         print(f"{runtime}: TAE 256² on 2 threads {two:.1f} ms (goal <= {GOAL_CROP_MS:.0f}: "
               f"{'met' if two <= GOAL_CROP_MS else 'missed'}); TAE / Zero-DCE++ on 1 thread {ratio:.2f} "
               f"(goal <= {GOAL_RATIO:.0f}: {'met' if ratio <= GOAL_RATIO else 'missed'}); TAE 640x360 best "
@@ -246,7 +246,7 @@ def main() -> None:
     parser.add_argument("--train-crop", type=int, default=256)
     parser.add_argument("--workers", type=int, default=0)
     parser.add_argument("--skip-training", action="store_true")
-    parser.add_argument("--rounds", type=int, default=3, help="interleaved rounds of the runtime table")
+    parser.add_argument("--rounds", type=int, default=2, help="interleaved rounds of the runtime table")
     parser.add_argument("--competitors", type=int, default=1, help="busy-loop processes beside the runtime table")
     parser.add_argument("--only-runtimes", action="store_true", help="the runtime table and the goals only")
     args = parser.parse_args()

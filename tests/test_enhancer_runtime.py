@@ -10,12 +10,20 @@ import torch
 
 from tae.enhancers import load_enhancer
 from tae.enhancers.base import Enhancer
+from tae.enhancers import runtime as runtime_module
 from tae.enhancers.online import OnlineEnhancer
 from tae.enhancers.runtime import EnhancerRuntime, OnnxSessions, RuntimeMismatch, enhancer_fingerprint
 from tae.errors import ConfigError
 
 torch.set_num_threads(1)
 SIZES = [(37, 53), (64, 64), (48, 80)]  # 37x53: no side a multiple of any enhancer's padding
+
+
+@pytest.fixture(autouse=True)
+def fresh_process_caches(monkeypatch):
+    """Each test starts as a fresh worker: no open sessions, no choices made."""
+    monkeypatch.setattr(runtime_module, "_SESSIONS", {})
+    monkeypatch.setattr(runtime_module, "_CHOICES", {})
 
 
 def _perturbed(name: str) -> Enhancer:
@@ -69,6 +77,8 @@ def test_the_cache_is_reused_and_keyed_by_weights_and_settings(tmp_path, monkeyp
         raise AssertionError("the cached graph should have been reused")
 
     monkeypatch.setattr("tae.models.export.export_onnx", no_export)
+    monkeypatch.setattr(runtime_module, "_SESSIONS", {})  # a new worker: only the file is left
+    monkeypatch.setattr(runtime_module, "_CHOICES", {})
     again = EnhancerRuntime(model, "onnxruntime", tmp_path)
     with torch.inference_mode():
         assert float((again(x) - model(x)).abs().max()) <= 1e-5 and again.onnx.path(40, 40) == graph
@@ -88,6 +98,21 @@ class _Traced(Enhancer):
 
     def enhance(self, x: torch.Tensor) -> torch.Tensor:
         return x * float(x.mean()) * 2
+
+
+def test_a_worker_checks_and_times_each_size_once(tmp_path, monkeypatch):
+    model = _perturbed("zero_dce_pp")
+    x = torch.rand(1, 3, 24, 24) * 0.3
+    first = EnhancerRuntime(model, "auto", tmp_path)
+    first(x)
+
+    def no_second_look(*args, **kwargs):
+        raise AssertionError("the size was already checked and timed in this process")
+
+    monkeypatch.setattr(EnhancerRuntime, "_first", no_second_look)
+    later = EnhancerRuntime(model, "auto", tmp_path)  # the next sequence's OnlineEnhancer
+    with torch.inference_mode():
+        assert float((later(x) - model(x)).abs().max()) <= 1e-5 and later.choices == first.choices
 
 
 def test_a_graph_that_differs_is_an_error_or_stays_on_torch(tmp_path):
@@ -132,6 +157,7 @@ def test_auto_takes_onnxruntime_only_where_it_is_faster(tmp_path, monkeypatch):
         return run_session(self, batch)
 
     monkeypatch.setattr(OnnxSessions, "__call__", slow_session)
+    monkeypatch.setattr(runtime_module, "_CHOICES", {})
     slow = EnhancerRuntime(_SlowTorch(), "auto", tmp_path, timing_passes=3)
     slow(x)
     assert slow.choices == {(16, 16): "torch"}

@@ -15,7 +15,8 @@ path by construction.
   an error (:class:`RuntimeMismatch`).
 * ``auto``: as ``onnxruntime``, but a size whose graph does not export, does not match, or is not
   faster than PyTorch in ``timing_passes`` interleaved passes of each (medians compared) stays on
-  PyTorch. ``choices`` records what each size runs on.
+  PyTorch. ``choices`` records what each size runs on; sessions and choices are kept for the
+  process, so later sequences of a worker reuse them.
 
 ONNX Runtime runs on the CPU with ``torch.get_num_threads()`` intra-op threads and no spinning
 (waiting threads sleep, as ``tae.jobs.WAIT_POLICY`` makes torch's do). A CUDA device always uses
@@ -44,6 +45,11 @@ Runtime = Literal["torch", "onnxruntime", "auto"]
 RUNTIMES: tuple[str, ...] = ("torch", "onnxruntime", "auto")
 TOLERANCE = 1e-5
 OPSET = 17
+
+_SESSIONS: dict[tuple[Any, ...], dict[tuple[int, int], Any]] = {}
+_CHOICES: dict[tuple[Any, ...], dict[tuple[int, int], str]] = {}
+"""Per process, by fingerprint and settings: a worker that enhances sequence after sequence opens,
+checks and times each size once (the runners build a fresh ``OnlineEnhancer`` per sequence)."""
 
 
 class RuntimeMismatch(UserError, RuntimeError):
@@ -111,7 +117,12 @@ class OnnxSessions:
         """ORT's idle intra-op threads spin (its default) instead of sleeping; off: see the module docstring."""
         self.opset = opset
         self.fingerprint = enhancer_fingerprint(enhancer, opset)
-        self.sessions: dict[tuple[int, int], Any] = {}
+
+    @property
+    def sessions(self) -> dict[tuple[int, int], Any]:
+        """This process's open sessions of this graph family, by (H, W)."""
+        threads = self.threads or torch.get_num_threads()
+        return _SESSIONS.setdefault((self.fingerprint, str(self.cache_dir), threads, self.spinning), {})
 
     def path(self, height: int, width: int) -> Path:
         """The cached graph for ``height`` x ``width``."""
@@ -129,8 +140,8 @@ class OnnxSessions:
 
     def session(self, height: int, width: int) -> Any:
         """The session for ``height`` x ``width`` (exporting the graph when the cache has none)."""
-        key = (height, width)
-        if key not in self.sessions:
+        key, sessions = (height, width), self.sessions
+        if key not in sessions:
             from tae.models.export import export_onnx
 
             path = self.path(height, width)
@@ -138,8 +149,8 @@ class OnnxSessions:
                 with warnings.catch_warnings():  # the tracer's notes on size-dependent constants: intended here
                     warnings.simplefilter("ignore")
                     export_onnx(self.enhancer, path, height, width, dynamic=True, opset=self.opset)
-            self.sessions[key] = self._open(path)
-        return self.sessions[key]
+            sessions[key] = self._open(path)
+        return sessions[key]
 
     def __call__(self, x: torch.Tensor) -> torch.Tensor:
         session = self.session(int(x.shape[-2]), int(x.shape[-1]))
@@ -168,8 +179,10 @@ class EnhancerRuntime:
         self.tolerance = tolerance
         self.timing_passes = timing_passes
         self.onnx = OnnxSessions(enhancer, cache_dir) if self.runtime != "torch" else None
-        self.choices: dict[tuple[int, int], str] = {}
-        """The runtime each input size runs on (filled on first use of the size)."""
+        self.choices: dict[tuple[int, int], str] = {} if self.onnx is None else _CHOICES.setdefault(
+            (self.runtime, self.onnx.fingerprint, torch.get_num_threads(), tolerance), {})
+        """The runtime each input size runs on (filled on first use of the size, shared in this
+        process by runtimes of the same enhancer, runtime and thread count)."""
 
     def __call__(self, x: torch.Tensor) -> torch.Tensor:
         if self.onnx is None:
