@@ -161,6 +161,7 @@ stages:
       - ${paths.results}
       - ${paths.data}/enhanced
       - ${paths.metrics}/ope
+      - ${paths.metrics}/train            # TAG, noise, IoU and fusion weights of the trained enhancers
       - ${paths.code}/src/tae/reporting
       - ${paths.code}/src/tae/evaluation
     params:

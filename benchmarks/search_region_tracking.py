@@ -9,7 +9,8 @@ Enhancement milliseconds per frame are printed beside the scores.
 
 Run (after ``tae prepare dataset=synth`` and ``tae train budget=cpu``):
 ``OMP_NUM_THREADS=1 PYTHONPATH=src python benchmarks/search_region_tracking.py --weights models/tae/best.ckpt
-[--index data/prepared/synth/index.json] [--split test] [--crop-size 128] [--trackers kcf csrt mosse]``.
+[--index data/prepared/synth/index.json] [--split test] [--crop-size 128] [--trackers kcf csrt mosse]
+[--modes none frame ...]``.
 """
 
 from __future__ import annotations
@@ -54,6 +55,7 @@ def main() -> None:
     parser.add_argument("--trackers", nargs="*", default=["kcf", "csrt", "mosse"])
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--max-sequences", type=int, help="only the first N sequences of the split")
+    parser.add_argument("--modes", nargs="*", choices=MODES, default=list(MODES), help="inputs to compare")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     print(f"load average at start: {os.getloadavg()}", flush=True)
@@ -64,16 +66,17 @@ def main() -> None:
     }
     sequences = load_index(args.index).split(args.split)[: args.max_sequences]
     gt = {seq.name: seq.gt for seq in sequences}
-    boxes = {(t, m): {} for t in args.trackers for m in MODES}
-    seconds = {(t, m): 0.0 for t in args.trackers for m in MODES}
+    modes = args.modes
+    boxes = {(t, m): {} for t in args.trackers for m in modes}
+    seconds = {(t, m): 0.0 for t in args.trackers for m in modes}
     n_frames = sum(len(seq) for seq in sequences)
     for seq in sequences:
         raw = [seq.frame(i) for i in range(len(seq))]
         start = time.perf_counter()
-        enhanced = [online(frame) for frame in raw]
+        enhanced = [online(frame) for frame in raw] if "frame" in modes else []
         frame_s = time.perf_counter() - start
         for name in args.trackers:
-            for mode in MODES:
+            for mode in modes:
                 frames = enhanced if mode == "frame" else raw
                 boxes[name, mode][seq.name], spent = track(name, frames, seq.gt[0], regions.get(mode))
                 seconds[name, mode] += frame_s if mode == "frame" else spent
@@ -83,7 +86,7 @@ def main() -> None:
     print("| tracker | input | AUC [95% CI] | precision [95% CI] | enhance ms/frame |")
     print("|---|---|---|---|---|")
     for name in args.trackers:
-        for mode in MODES:
+        for mode in modes:
             s = evaluate(gt, boxes[name, mode]).summary()
             ci = s["intervals"]
             print(f"| {name} | {mode} | {s['auc']:.3f} [{ci['auc'][0]:.3f}, {ci['auc'][1]:.3f}] | "

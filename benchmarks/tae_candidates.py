@@ -3,10 +3,14 @@ awareness diagnostics on the validation crops and on fixed crops of the test spl
 tracker feeds the enhancer): target-aware gain (TAG), background noise amplification, objectness
 IoU, fusion weights (mean and largest), mean M and lift inside vs outside the box.
 
+With ``--track kcf csrt mosse`` each trained model also enhances every frame of the test split
+(whole frames, as ``tae enhance`` does) in front of those trackers: OPE AUC (default protocol,
+v4r) per tracker, and the raw frames' AUC once as the reference.
+
 Run (after ``tae prepare dataset=synth``):
-``OMP_NUM_THREADS=2 PYTHONPATH=src python benchmarks/tae_candidates.py [--budget cpu]
-[--only name ...] [--setting 'name=override override ...'] [--json out.json]``. Without
-``--setting`` it runs the rows of docs/tae.md's ablation table (``SETTINGS``).
+``OMP_NUM_THREADS=1 PYTHONPATH=src:benchmarks python benchmarks/tae_candidates.py [--budget cpu]
+[--only name ...] [--setting 'name=override override ...'] [--track kcf ...] [--json out.json]``.
+Without ``--setting`` it runs the rows of docs/tae.md's ablation table (``SETTINGS``).
 """
 
 from __future__ import annotations
@@ -18,6 +22,11 @@ import tempfile
 import time
 from pathlib import Path
 
+from search_region_tracking import track
+from tae.data import load_index
+from tae.enhancers import load_enhancer
+from tae.enhancers.online import OnlineEnhancer
+from tae.evaluation.ope import evaluate
 from tae.stages import train
 from tae.stages.config import compose
 
@@ -28,15 +37,15 @@ SETTINGS = {
     # HighlightNet backbone: Table 3's rows with the default settings
     "hl_baseline": ["model.target_aware=false", "model.multi_curve=false"],
     "hl_ta": ["model.multi_curve=false"],
-    "hl_mask_weighted": [],
-    "hl_mask_weighted_t4": ["model.gpp_temperature=4"],
-    "hl_mask_weighted_lloc2": ["model.lambda_loc=2.0"],
-    # what the objectness-head changes each do, and the fusion candidates, on the official init
-    "hl_mask_weighted_official": OFFICIAL,
-    "hl_mask_weighted_kaiming": ["model.objectness_rgb=false", "model.objectness_norm=false"],
-    "hl_mask_weighted_rgb_t4": ["model.features_init=official", "model.objectness_norm=false", "model.gpp_temperature=4"],
-    "hl_gated": [*OFFICIAL, "model.fusion=weighted_sum"],
-    "hl_literal": [*OFFICIAL, "model.mask_gating=none", "model.fusion=weighted_sum"],
+    "hl_default": [],
+    # what each default choice does, one at a time
+    "hl_unbounded": ["model.gpp_max_weight=null"],
+    "hl_alpha_at_lr": ["train.optim.lr_scales={}"],
+    "hl_width16": ["model.objectness_width=16"],
+    "hl_official_init": OFFICIAL,
+    # the paper's forms of Eq. 4 and 8
+    "hl_gated": ["model.fusion=weighted_sum"],
+    "hl_literal": ["model.mask_gating=none", "model.fusion=weighted_sum"],
     # the U-Net TAE with our fusion
     "unet_mask_weighted": [*UNET, "model.fusion=mask_weighted"],
 }
@@ -45,16 +54,32 @@ KEYS = ("tag", "noise_amplification", "objectness_iou", "weight_gamma", "weight_
         "lift_inside", "lift_outside", "loss_exp")
 
 
-def measure(overrides: list[str], budget: str, out: Path) -> dict:
-    """Train with ``overrides`` (MLflow off) under ``out``; seconds, steps, val and test metrics."""
+def measure(overrides: list[str], budget: str, out: Path) -> tuple[dict, Path, Path]:
+    """Train with ``overrides`` (MLflow off) under ``out``: (seconds, steps, val and test metrics),
+    the best checkpoint and the benchmark index it trained on."""
     cfg = compose([
         f"budget={budget}", f"paths.models={out}/models", f"paths.metrics={out}/metrics",
         "train.mlflow.enabled=false", "trainer.enable_progress_bar=false", *overrides,
     ])
     start = time.perf_counter()
     result = train.run(cfg)
-    return {"seconds": time.perf_counter() - start, "steps": result["global_step"], "params": result["params"],
-            "val": result.get("val", {}), "test": result.get("test", {})}
+    row = {"seconds": time.perf_counter() - start, "steps": result["global_step"], "params": result["params"],
+           "val": result.get("val", {}), "test": result.get("test", {})}
+    return row, Path(cfg.train.out_dir) / "best.ckpt", train.benchmark_index(cfg)
+
+
+def tracking_auc(weights: Path | None, index: Path, trackers: list[str], split: str = "test") -> dict[str, float]:
+    """OPE AUC of each tracker on ``split`` with every frame enhanced by ``weights`` (None: raw frames)."""
+    online = None if weights is None else OnlineEnhancer(load_enhancer("tae", weights=str(weights),
+                                                                       options_from_checkpoint=True))
+    gt, boxes = {}, {t: {} for t in trackers}
+    for seq in load_index(index).split(split):
+        frames = [seq.frame(i) for i in range(len(seq))]
+        frames = frames if online is None else [online(f) for f in frames]
+        gt[seq.name] = seq.gt
+        for name in trackers:
+            boxes[name][seq.name], _ = track(name, frames, seq.gt[0], None)
+    return {name: float(evaluate(gt, boxes[name]).summary()["auc"]) for name in trackers}
 
 
 def main() -> None:
@@ -64,6 +89,7 @@ def main() -> None:
     parser.add_argument("--setting", action="append", default=[], help="'name=override override ...' (repeatable)")
     parser.add_argument("--json", help="also write the rows here")
     parser.add_argument("--keep", help="train under this folder (<name>/models/...) instead of a temporary one")
+    parser.add_argument("--track", nargs="*", default=[], help="trackers to run on the enhanced test split (AUC)")
     args = parser.parse_args()
     if args.setting:
         chosen = {k: v.split() for k, v in (s.split("=", 1) for s in args.setting)}
@@ -74,18 +100,26 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         if args.keep:
             tmp = args.keep
+        index = None
         for name, overrides in chosen.items():
-            rows[name] = measure(overrides, args.budget, Path(tmp) / name)
+            rows[name], weights, index = measure(overrides, args.budget, Path(tmp) / name)
+            if args.track:
+                rows[name]["auc"] = tracking_auc(weights, index, args.track)
             rows[name]["load_after"] = os.getloadavg()[0]
             print(name, json.dumps(rows[name]), flush=True)
+        if args.track and index is not None:
+            raw = tracking_auc(None, index, args.track)
+            print("raw frames AUC:", json.dumps(raw), flush=True)
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=1))
+    auc_heads = "".join(f" AUC {t} |" for t in args.track)
     for part in ("test", "val"):
-        print(f"\n{part} crops\n| setting | params | s | steps | {' | '.join(KEYS)} |")
-        print("|---" * (len(KEYS) + 4) + "|")
+        print(f"\n{part} crops\n| setting | params | s | steps | {' | '.join(KEYS)} |{auc_heads}")
+        print("|---" * (len(KEYS) + 4 + len(args.track)) + "|")
         for name, row in rows.items():
             cells = " | ".join(f"{row[part].get(k, float('nan')):.3f}" for k in KEYS)
-            print(f"| {name} | {row['params']:,} | {row['seconds']:.0f} | {row['steps']} | {cells} |")
+            aucs = "".join(f" {row['auc'][t]:.3f} |" for t in args.track)
+            print(f"| {name} | {row['params']:,} | {row['seconds']:.0f} | {row['steps']} | {cells} |{aucs}")
 
 
 if __name__ == "__main__":

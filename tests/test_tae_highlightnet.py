@@ -51,9 +51,11 @@ def test_features_are_highlightnets_trunk_with_the_same_initial_weights():
 
 def test_parameter_counts_of_the_highlightnet_variants():
     ta, full = (load_enhancer("tae", **variant_options(v)) for v in ("ta", "ta_mc"))
-    # trunk 1,068 + context objectness head on cat(I, F) with GroupNorms 6,365 + mask CNN 1,459 + alpha 3; GPP 14,633
-    assert ta.param_count == 1_068 + 6_365 + 1_459 + 3 == 8_895
-    assert full.param_count == ta.param_count + 14_633 == 23_528
+    # trunk 1,068 + context objectness head (width 32) on cat(I, F) with GroupNorms 21,933 + mask CNN 1,459
+    # + alpha 3; GPP 14,633
+    assert ta.param_count == 1_068 + 21_933 + 1_459 + 3 == 24_463
+    assert full.param_count == ta.param_count + 14_633 == 39_096
+    assert load_enhancer("tae", objectness_width=16).param_count == 23_528
 
 
 def test_mask_weighted_fusion_is_identity_where_m_is_zero_and_the_fusion_where_one():
@@ -146,6 +148,28 @@ def test_trunk_init_and_objectness_head_options():
         HighlightNetFeatures(init="xavier")
     model = load_enhancer("tae").eval()
     plain = load_enhancer("tae", objectness_rgb=False, objectness_norm=False)
-    assert model.param_count == plain.param_count + 3 * 9 * 16 + 3 + 3 * 2 * 16  # RGB into both branches, 3 GroupNorms
+    assert model.param_count == plain.param_count + 3 * 9 * 32 + 3 + 3 * 2 * 32  # RGB into both branches, 3 GroupNorms
     one, batch = model.outputs(x[:1])["objectness"], model.outputs(x)["objectness"][:1]
     torch.testing.assert_close(one, batch)  # per-image normalisation: a crop alone = the same crop in a batch
+
+
+@pytest.mark.parametrize("max_weight", [0.5, 0.9, 0.99])
+def test_gpp_max_weight_bounds_every_curve(max_weight):
+    torch.manual_seed(0)
+    gpp = GlobalParameterPredictor(max_weight=max_weight)
+    x = _x(64, 64)
+    with torch.no_grad():
+        gpp.head.weight.zero_()
+        gpp.head.bias.copy_(torch.tensor([60.0, -60.0, -60.0] * 3))  # saturated logits
+        w = gpp(x)
+        assert float(w.max()) == pytest.approx(max_weight, abs=1e-6) and float(w.max()) <= max_weight + 1e-7
+        gpp.head.bias.copy_(torch.tensor([0.4, -0.2, 0.1] * 3))  # small logits pass nearly unchanged
+        free = GlobalParameterPredictor()
+        free.load_state_dict(gpp.state_dict())
+        torch.testing.assert_close(gpp(x), free(x), atol=0.03, rtol=0)
+    w = gpp(x)
+    w[:, :, 0].sum().backward()
+    assert all(p.grad is not None and torch.isfinite(p.grad).all() for p in gpp.parameters())
+    for bad in (1.0 / 3.0, 1.0):
+        with pytest.raises(ValueError, match="max_weight"):
+            GlobalParameterPredictor(max_weight=bad)

@@ -14,7 +14,7 @@ from tae.data import load_index
 from tae.enhancers import load_enhancer
 from tae.stages.config import compose
 from tae.training import CropConfig, CropDataset, EnhancerDataModule, EnhancerModule, EpochSampler, fit
-from tae.training.module import parameter_groups
+from tae.training.module import OptimConfig, parameter_groups
 from toy_benchmark import build_toy_benchmark
 
 REPO = Path(__file__).resolve().parents[1]
@@ -106,6 +106,24 @@ def test_weight_decay_groups_exclude_alpha_biases_and_norms():
     assert "mask.layers.0.weight" not in names and groups[1]["weight_decay"] == 0.0
     optimiser = EnhancerModule(model).configure_optimizers()
     assert isinstance(optimiser, torch.optim.AdamW) and optimiser.defaults["lr"] == 1e-4
+
+
+def test_lr_scales_give_named_parameters_their_own_rate():
+    model = load_enhancer("tae")
+    optim = OptimConfig(lr=1e-3, lr_scales={"alpha": {"logit": 30}, "gpp.head": 2})  # nested = dotted names
+    assert optim.lr_scales == {"alpha.logit": 30.0, "gpp.head": 2.0}
+    groups = optim.build(model, model.no_weight_decay()).param_groups
+    rate = {id(p): g["lr"] for g in groups for p in g["params"]}
+    decay = {id(p): g["weight_decay"] for g in groups for p in g["params"]}
+    params = dict(model.named_parameters())
+    assert rate[id(params["alpha.logit"])] == pytest.approx(0.03) and decay[id(params["alpha.logit"])] == 0.0
+    assert rate[id(params["gpp.head.weight"])] == pytest.approx(2e-3) and decay[id(params["gpp.head.weight"])] == 1e-4
+    assert rate[id(params["mask.layers.0.weight"])] == pytest.approx(1e-3)
+    assert len(rate) == len(params)
+    with pytest.warns(UserWarning, match="alpha.logi match no parameter of TAE; ignored"):
+        OptimConfig(lr_scales={"alpha.logi": 3}).build(model)
+    with pytest.raises(ValueError, match="lr_scales.alpha must be a factor > 0"):
+        OptimConfig(lr_scales={"alpha": -1})
 
 
 def _cfg(tmp_path: Path, toy: Path, *overrides: str):

@@ -2,9 +2,9 @@
 # The embedded pipeline's CPU budget (a few minutes on 2 cores): small crops, few samples and epochs.
 # `budget=paper` restores the paper's settings.
 train:
-  epochs: 4
-  # batch 4: 96 optimiser steps from the same 384 crops; with batch 8 (48 steps) the objectness
-  # head reached only IoU ~0.1 (benchmarks/tae_candidates.py, docs/tae.md)
+  # 16 x 96 crops at batch 4: 384 optimiser steps; the objectness IoU on the test crops grows with
+  # the steps (0.18 at 96, 0.28 at 288, 0.31 at 384; benchmarks/tae_candidates.py, docs/tae.md)
+  epochs: 16
   batch_size: 4
   num_workers: 0
   data:
@@ -15,6 +15,10 @@ train:
     cache_frames: 256
   optim:
     lr: 1.0e-3
+    # TAE's global gamma base alpha (one logit per channel) moves ~lr per Adam step: at 1e-3 it stays
+    # near its 0.25 init for the whole budget, so the Gamma curve never outgrows Log; x30 lets it
+    # reach its range within the budget as it does in the paper's 30 epochs
+    lr_scales: {alpha.logit: 30}
 # `tae train-enhancer`: the baselines keep their published optimiser but train on the same budget.
 train_enhancer:
   epochs: ${train.epochs}

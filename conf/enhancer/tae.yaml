@@ -18,7 +18,7 @@ mask_hidden: 8
 mask_stride: 2       # f_CNN's first conv strided, logits upsampled (1/4 of the cost)
 mask_floor: 0.0      # M = floor + (1 - floor)·M: with mask_weighted, the background gets `floor` of the fused enhancement
 objectness_pool: 4   # highlightnet: the objectness head's context branch works at 1/4 resolution
-objectness_width: 16
+objectness_width: 32
 objectness_norm: true  # highlightnet: one-group GroupNorm after each conv of the objectness head's context branch
 objectness_rgb: true   # highlightnet: the objectness head reads cat(I, F) (the trunk itself sees only the grey image)
 alpha_range: [0.05, 0.95]
@@ -30,6 +30,7 @@ sig_center: 0.5
 gpp_input: 64
 gpp_bias_init: null
 gpp_temperature: 1.0 # softmax(logits / T): T > 1 slows the fusion weights' saturation
+gpp_max_weight: 0.9  # no curve takes more than this share of the fusion (tanh bound on the logits); null: unbounded
 lambda_loc: 1.0      # Table 4 sweeps 0, 0.5, 1.0, 1.5, 2.0
 lambda_exp: 1.0
 lambda_col: 0.2

@@ -34,3 +34,4 @@ optim:
   lr: 1.0e-4               # learning rate
   weight_decay: 1.0e-4     # decoupled for adamw, L2 for adam and sgd
   grad_clip: 0.1           # gradient norm clip (0 or null: none)
+  lr_scales: {}            # {parameter-name prefix: factor}: those parameters train at factor x lr

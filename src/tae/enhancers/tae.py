@@ -125,8 +125,9 @@ class TAE(Enhancer):
         backbone: str = "highlightnet",
         fusion: str = "mask_weighted",
         gpp_temperature: float = 1.0,
+        gpp_max_weight: float | None = 0.9,
         objectness_pool: int = 4,
-        objectness_width: int = 16,
+        objectness_width: int = 32,
         objectness_rgb: bool = True,
         objectness_norm: bool = True,
         features_init: str = "kaiming",
@@ -176,7 +177,8 @@ class TAE(Enhancer):
             self.mask = MaskCNN(self.features.out_channels + int(self.target_aware), mask_hidden, mask_stride)
             if self.multi_curve:
                 self.gpp = GlobalParameterPredictor(
-                    gpp_input, bias_init=list(gpp_bias_init) if gpp_bias_init else None, temperature=gpp_temperature
+                    gpp_input, bias_init=list(gpp_bias_init) if gpp_bias_init else None, temperature=gpp_temperature,
+                    max_weight=gpp_max_weight,
                 )
         self.gamma_eps, self.log_k, self.sig_k, self.sig_center = gamma_eps, log_k, sig_k, sig_center
         # without the objectness branch there is nothing for L_loc to supervise

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import torch
 import torch.nn.functional as F
@@ -36,15 +38,25 @@ class GlobalParameterPredictor(nn.Module):
     logits' initial bias (e.g. ``[2, 0, 0]`` favours gamma); PyTorch's default init otherwise.
     ``temperature`` divides the logits before the softmax: above 1 it slows the softmax's
     saturation (its gradient on w_k is proportional to w_k, so a weight driven to 0 never recovers).
+    ``max_weight`` (in (1/3, 1)) bounds the logits smoothly, ``s·tanh(z / s)``, with ``s`` such that
+    one logit at ``+s`` and the others at ``-s`` give that curve exactly ``max_weight``: no curve
+    can take the whole fusion, so none is driven to 0 (``None``: unbounded).
     """
 
     def __init__(
-        self, input_size: int = 64, width: int = 32, bias_init: list[float] | None = None, temperature: float = 1.0
+        self, input_size: int = 64, width: int = 32, bias_init: list[float] | None = None, temperature: float = 1.0,
+        max_weight: float | None = None,
     ) -> None:
         super().__init__()
         if temperature <= 0:
             raise ValueError(f"gpp temperature must be > 0, got {temperature}")
+        if max_weight is not None and not 1.0 / N_CURVES < max_weight < 1.0:
+            raise ValueError(f"gpp max_weight must lie in (1/{N_CURVES}, 1), got {max_weight}")
         self.input_size, self.temperature = input_size, float(temperature)
+        # w_max = e^s / (e^s + (K-1) e^-s)  =>  s = log((K-1) w_max / (1 - w_max)) / 2
+        self.logit_bound = (
+            None if max_weight is None else 0.5 * math.log((N_CURVES - 1) * max_weight / (1.0 - max_weight))
+        )
         self.features = nn.Sequential(
             nn.Conv2d(3, width // 2, 3, 2, 1),
             nn.ReLU(inplace=True),
@@ -67,5 +79,7 @@ class GlobalParameterPredictor(nn.Module):
         else:
             pooled = F.adaptive_avg_pool2d(x, self.input_size)
         h = self.features(pooled).mean(dim=(2, 3))
-        logits = self.head(h).view(-1, 3, N_CURVES)
-        return torch.softmax(logits / self.temperature, dim=-1)
+        logits = self.head(h).view(-1, 3, N_CURVES) / self.temperature
+        if self.logit_bound is not None:
+            logits = self.logit_bound * torch.tanh(logits / self.logit_bound)
+        return torch.softmax(logits, dim=-1)

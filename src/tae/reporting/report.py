@@ -130,20 +130,30 @@ def table_csv(rows: Sequence[BuiltRow], scored: Mapping[Cell, OPEResult], compar
     return out.getvalue()
 
 
+def _companion_table(heads: Sequence[str], body: Sequence[Sequence[str]], labels: int, fmt: str, note: str) -> str:
+    """A plain table (``labels`` left-aligned label columns, then centred values) in Markdown or LaTeX."""
+    if fmt == "latex":
+        def tex(text: str) -> str:
+            return text.replace("Δ", r"$\Delta$").replace("γ", r"$\gamma$").replace("%", r"\%").replace("_", r"\_")
+
+        lines = [r"\begin{tabular}{@{} " + "l " * labels + "c" * (len(heads) - labels) + r" @{}}", r"\toprule",
+                 " & ".join(tex(h) for h in heads) + r" \\", r"\midrule"]
+        lines += [" & ".join(tex(c) for c in row) + r" \\" for row in body]
+        lines += [r"\bottomrule", r"\end{tabular}"]
+    else:
+        lines = ["| " + " | ".join(heads) + " |", "|" + ":---|" * labels + ":---:|" * (len(heads) - labels)]
+        lines += ["| " + " | ".join(row) + " |" for row in body]
+        lines += ["", note]
+    return "\n".join(lines) + "\n"
+
+
 def significance_table(rows: Sequence[BuiltRow], comparisons: Mapping[Cell, Comparison], metrics: Sequence[str],
                        fmt: str) -> str:
     """Companion table: each Δ (points) with its paired-bootstrap 95% interval and p-value."""
     compared = [(r, b, c) for r in rows if r.baseline for b, c in r.cells.items() if c in comparisons]
     if not compared:
         return ""
-    heads = [f"Δ{METRIC_NAMES.get(m, m)} [95% CI], p" for m in metrics]
-    lines: list[str] = []
-    if fmt == "latex":
-        lines += [r"\begin{tabular}{@{} l l " + "c" * len(metrics) + r" @{}}", r"\toprule",
-                  "Row & Benchmark & " + " & ".join(h.replace("Δ", r"$\Delta$").replace("%", r"\%") for h in heads)
-                  + r" \\", r"\midrule"]
-    else:
-        lines += ["| Row | Benchmark | " + " | ".join(heads) + " |", "|:---|:---|" + ":---:|" * len(metrics)]
+    body = []
     for row, bench, cell in compared:
         block = comparisons[cell].block()
         texts = []
@@ -151,16 +161,62 @@ def significance_table(rows: Sequence[BuiltRow], comparisons: Mapping[Cell, Comp
             d = block[m]
             star = "*" if d["p_value"] < 0.05 else ""
             texts.append(f"{d['delta_pp']:+.1f} [{d['ci_pp'][0]:+.1f}, {d['ci_pp'][1]:+.1f}], {d['p_value']:.3f}{star}")
-        label = row.label.replace("_", r"\_") if fmt == "latex" else row.label
-        lines.append(f"{label} & {bench} & " + " & ".join(texts) + r" \\" if fmt == "latex"
-                     else f"| {label} | {bench} | " + " | ".join(texts) + " |")
-    if fmt == "latex":
-        lines += [r"\bottomrule", r"\end{tabular}"]
-    else:
-        lines.append("")
-        lines.append("Δ in percentage points against the row's baseline; paired bootstrap over sequences "
-                     "(the same resampled sequences for both); * p < 0.05.")
-    return "\n".join(lines) + "\n"
+        body.append([row.label, bench, *texts])
+    heads = ["Row", "Benchmark", *(f"Δ{METRIC_NAMES.get(m, m)} [95% CI], p" for m in metrics)]
+    return _companion_table(heads, body, 2, fmt, "Δ in percentage points against the row's baseline; paired "
+                            "bootstrap over sequences (the same resampled sequences for both); * p < 0.05.")
+
+
+TARGET_AWARENESS_COLUMNS = (
+    ("tag", "TAG", "{:.3f}"),
+    ("noise_amplification", "noise amp.", "{:.2f}"),
+    ("objectness_iou", "obj. IoU", "{:.2f}"),
+    ("weight_gamma", "w γ", "{:.2f}"),
+    ("weight_log", "w log", "{:.2f}"),
+    ("weight_sigmoid", "w sig", "{:.2f}"),
+    ("weight_max", "largest w", "{:.2f}"),
+)
+
+
+def read_target_awareness(metrics_root: Path, enhancers: Sequence[str], split: str = "test") -> dict[str, dict[str, float]]:
+    """The training diagnostics (the ``<split>`` block of ``tae train``'s ``metrics_root/<enhancer>.json``)
+    of each enhancer that has them, with ``weight_max`` = the largest ``weight_max_*``."""
+    out: dict[str, dict[str, float]] = {}
+    for enhancer in enhancers:
+        path = metrics_root / f"{enhancer}.json"
+        if not path.is_file():
+            continue
+        try:
+            block = json.loads(path.read_text(encoding="utf-8")).get(split) or {}
+        except (json.JSONDecodeError, AttributeError) as exc:
+            raise ValueError(f"{path}: not a training metrics file of tae train ({exc})") from exc
+        values = {k: float(v) for k, v in block.items() if isinstance(v, (int, float))}
+        if "tag" not in values:
+            continue
+        peaks = [v for k, v in values.items() if k.startswith("weight_max_")]
+        if peaks:
+            values["weight_max"] = max(peaks)
+        out[enhancer] = values
+    return out
+
+
+def target_awareness_table(rows: Sequence[BuiltRow], diagnostics: Mapping[str, Mapping[str, float]], fmt: str) -> str:
+    """Companion table of a table's trained enhancers: target-aware gain, background noise
+    amplification, objectness IoU and fusion weights on the test-split crops (``docs/tae.md``)."""
+    listed: dict[str, str] = {}
+    for row in rows:
+        for cell in row.cells.values():
+            if cell.enhancer in diagnostics:
+                listed.setdefault(cell.enhancer, row.label)
+    if not listed:
+        return ""
+    body = [[label, *(form.format(diagnostics[e][key]) if key in diagnostics[e] else "–"
+                      for key, _, form in TARGET_AWARENESS_COLUMNS)] for e, label in listed.items()]
+    heads = ["Row", *(head for _, head, _ in TARGET_AWARENESS_COLUMNS)]
+    return _companion_table(heads, body, 1, fmt, "On the fixed test-split crops after training (`tae train`): TAG = "
+                            "target-aware gain (0 for any global tone curve), noise amp. = background high-pass std "
+                            "output / input, obj. IoU = O > 0.5 vs the box, w = mean fusion weight per curve, largest w "
+                            "over crops and channels.")
 
 
 def speed_rows(enhanced_root: Path, results_root: Path, benchmark: str, enhancers: Sequence[str],

@@ -16,11 +16,13 @@ from tae.reporting.report import (
     TableSpec,
     build_rows,
     qualitative_choice,
+    read_target_awareness,
     render_table,
     significance_table,
     speed_markdown,
     speed_rows,
     table_csv,
+    target_awareness_table,
 )
 from tae.stages.config import stage_main
 from tae.stages.evaluate import score_pipeline
@@ -74,7 +76,14 @@ def run(cfg: DictConfig) -> Path:
             write_text_atomic(out / "tables" / f"{spec.name}_significance.md", sig_md)
             write_text_atomic(out / "tables" / f"{spec.name}_significance.tex",
                               significance_table(rows, comparisons, spec.metrics, "latex"))
-        md_parts += [md, sig_md]
+        diagnostics = read_target_awareness(Path(cfg.paths.metrics) / "train",
+                                            sorted({c.enhancer for r in rows for c in r.cells.values()}))
+        aware_md = target_awareness_table(rows, diagnostics, "markdown")
+        if aware_md:
+            write_text_atomic(out / "tables" / f"{spec.name}_target_awareness.md", aware_md)
+            write_text_atomic(out / "tables" / f"{spec.name}_target_awareness.tex",
+                              target_awareness_table(rows, diagnostics, "latex"))
+        md_parts += [md, sig_md, aware_md]
         tex_parts.append(tex)
     write_text_atomic(out / "tables.md", "\n".join(p for p in md_parts if p))
     write_text_atomic(out / "tables.tex", "\n".join(tex_parts))

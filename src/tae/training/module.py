@@ -20,6 +20,7 @@ The enhancer is the ``enhancer`` attribute, so checkpoint keys are ``enhancer.<n
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -44,6 +45,10 @@ class OptimConfig:
     ``optimizer(model.parameters(), weight_decay=...)`` in the baselines' code does). ``every``: step this optimiser on
     every ``every``-th iteration only (``submodules`` entries). ``submodules``: ``{child name:
     OptimConfig fields}``, optimised separately (their parameters leave the main optimiser).
+    ``lr_scales``: ``{parameter-name prefix: factor}``, those parameters train at ``factor · lr``
+    (the longest matching prefix wins; e.g. TAE's global ``alpha.logit`` under a short budget);
+    nested mappings are dotted names (``{alpha: {logit: 30}}`` is ``alpha.logit``, what the
+    override ``+train.optim.lr_scales.alpha.logit=30`` gives).
     """
 
     optimizer: str = "adamw"
@@ -61,6 +66,7 @@ class OptimConfig:
     decay_biases: bool = False
     every: int = 1
     submodules: dict[str, dict[str, Any]] = field(default_factory=dict)
+    lr_scales: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.optimizer not in OPTIMIZERS:
@@ -70,6 +76,7 @@ class OptimConfig:
         if self.every < 1 or self.step_every < 1:
             raise ValueError(f"every and step_every must be >= 1, got {self.every}, {self.step_every}")
         object.__setattr__(self, "betas", tuple(float(b) for b in self.betas))
+        object.__setattr__(self, "lr_scales", _flat_scales(self.lr_scales))
         for name, sub in self.submodules.items():
             if sub.get("submodules"):
                 raise ValueError(f"submodule optimiser {name!r} cannot have submodules itself")
@@ -93,29 +100,53 @@ class OptimConfig:
         self, module: torch.nn.Module, no_decay_names: set[str] = frozenset(), exclude: set[int] = frozenset()
     ) -> torch.optim.Optimizer:
         """The optimiser over ``module``'s trainable parameters not in ``exclude`` (by ``id``)."""
-        if self.decay_biases:
-            groups = [{"params": [p for p in module.parameters() if p.requires_grad and id(p) not in exclude],
-                       "weight_decay": self.weight_decay}]
-        else:
-            groups = parameter_groups(module, self.weight_decay, no_decay_names, exclude)
+        groups = parameter_groups(module, self.weight_decay, no_decay_names, exclude, self.decay_biases,
+                                  self.lr_scales, self.lr)
         if self.optimizer == "sgd":
             return torch.optim.SGD(groups, lr=self.lr, momentum=self.momentum)
         cls = torch.optim.AdamW if self.optimizer == "adamw" else torch.optim.Adam
         return cls(groups, lr=self.lr, betas=self.betas, eps=self.eps)
 
 
+def _flat_scales(scales: Any, prefix: str = "") -> dict[str, float]:
+    out: dict[str, float] = {}
+    for key, value in dict(scales).items():
+        name = f"{prefix}{key}"
+        if hasattr(value, "items"):
+            out.update(_flat_scales(value, name + "."))
+        elif isinstance(value, (int, float)) and not isinstance(value, bool) and value > 0:
+            out[name] = float(value)
+        else:
+            raise ValueError(f"optim.lr_scales.{name} must be a factor > 0, got {value!r}")
+    return out
+
+
 def parameter_groups(
-    module: torch.nn.Module, weight_decay: float, no_decay_names: set[str] = frozenset(), exclude: set[int] = frozenset()
+    module: torch.nn.Module, weight_decay: float, no_decay_names: set[str] = frozenset(), exclude: set[int] = frozenset(),
+    decay_biases: bool = False, lr_scales: dict[str, float] | None = None, lr: float = 1.0,
 ) -> list[dict]:
-    """Two groups: decayed weights, and biases / norm parameters / ``no_decay_names`` with no decay
-    (parameters whose ``id`` is in ``exclude`` are left out)."""
-    decay, plain = [], []
+    """Parameter groups by (weight decay, lr factor): decayed weights, and biases / norm parameters /
+    ``no_decay_names`` with no decay (one decayed group with ``decay_biases``); a parameter whose name
+    starts with a ``lr_scales`` prefix gets that factor times ``lr`` (parameters whose ``id`` is in
+    ``exclude`` are left out). Prefixes that match no parameter are ignored with a warning."""
+    lr_scales = lr_scales or {}
+    used: set[str] = set()
+    groups: dict[tuple[float, float], list[torch.nn.Parameter]] = {}
     for name, p in module.named_parameters():
         if not p.requires_grad or id(p) in exclude:
             continue
-        (plain if p.ndim <= 1 or name in no_decay_names else decay).append(p)
-    groups = [{"params": decay, "weight_decay": weight_decay}, {"params": plain, "weight_decay": 0.0}]
-    return [g for g in groups if g["params"]]
+        decay = weight_decay if decay_biases or not (p.ndim <= 1 or name in no_decay_names) else 0.0
+        matches = [prefix for prefix in lr_scales if name == prefix or name.startswith(prefix + ".")]
+        prefix = max(matches, key=len) if matches else None
+        used.update(matches)
+        groups.setdefault((decay, lr_scales[prefix] if prefix else 1.0), []).append(p)
+    unused = sorted(set(lr_scales) - used)
+    if unused:
+        # one budget serves every variant (the HighlightNet Baseline has no alpha): say so, go on
+        warnings.warn(f"optim.lr_scales: {', '.join(unused)} match no parameter of {type(module).__name__}; "
+                      "ignored", stacklevel=2)
+    return [{"params": params, "weight_decay": decay, **({"lr": lr * factor} if factor != 1.0 else {})}
+            for (decay, factor), params in sorted(groups.items(), key=lambda kv: (-kv[0][0], kv[0][1]))]
 
 
 class EnhancerModule(L.LightningModule):
