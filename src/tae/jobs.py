@@ -90,8 +90,8 @@ def worker_threads(n_jobs: int, requested: int | None = None, in_process: bool =
     share of the CPUs (:func:`usable_cpus` // ``n_jobs``, at least 1), waiting passively.
 
     Passive waiting is what makes more than one thread safe: with it, 2 threads beside a busy
-    process on 2 cores take TAE's 256² crop in 0.4-0.5x the time of 1 thread (fair CPU shares per
-    thread), while spinning waits take 5-10x (``benchmarks/tae_speed.py``). So the share drops to 1
+    process on 2 cores took TAE's 256² crop in 0.4-0.75x the time of 1 thread (medians; fair CPU
+    shares per thread), spinning waits in 3-10x (``benchmarks/tae_speed.py``). So the share drops to 1
     where the waiting cannot be passive: work run in this process (``in_process``) after torch was
     loaded with spinning waits (:func:`passive_waiting`). ``n_jobs`` workers never hold more
     threads than there are CPUs.
