@@ -21,6 +21,7 @@ import os
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 from search_region_tracking import track
 from tae.data import load_index
@@ -40,12 +41,15 @@ SETTINGS = {
     "hl_default": [],
     # what each default choice does, one at a time
     "hl_unbounded": ["model.gpp_max_weight=null"],
-    "hl_alpha_at_lr": ["train.optim.lr_scales={}"],
+    "hl_alpha_at_lr": ["train.optim.lr_scales.alpha.logit=1"],
     "hl_width16": ["model.objectness_width=16"],
     "hl_official_init": OFFICIAL,
     # the paper's forms of Eq. 4 and 8
     "hl_gated": ["model.fusion=weighted_sum"],
     "hl_literal": ["model.mask_gating=none", "model.fusion=weighted_sum"],
+    # all four choices undone: width 16, unbounded fusion, alpha at the base lr, 4 epochs (96 steps)
+    "hl_none_of_the_four": ["model.objectness_width=16", "model.gpp_max_weight=null",
+                            "train.optim.lr_scales.alpha.logit=1", "train.epochs=4"],
     # the U-Net TAE with our fusion
     "unet_mask_weighted": [*UNET, "model.fusion=mask_weighted"],
 }
@@ -68,8 +72,9 @@ def measure(overrides: list[str], budget: str, out: Path) -> tuple[dict, Path, P
     return row, Path(cfg.train.out_dir) / "best.ckpt", train.benchmark_index(cfg)
 
 
-def tracking_auc(weights: Path | None, index: Path, trackers: list[str], split: str = "test") -> dict[str, float]:
-    """OPE AUC of each tracker on ``split`` with every frame enhanced by ``weights`` (None: raw frames)."""
+def tracking_auc(weights: Path | None, index: Path, trackers: list[str], split: str = "test") -> dict[str, Any]:
+    """OPE AUC of each tracker on ``split`` with every frame enhanced by ``weights`` (None: raw frames),
+    and under ``"ci"`` its 95 % bootstrap interval over sequences."""
     online = None if weights is None else OnlineEnhancer(load_enhancer("tae", weights=str(weights),
                                                                        options_from_checkpoint=True))
     gt, boxes = {}, {t: {} for t in trackers}
@@ -79,7 +84,9 @@ def tracking_auc(weights: Path | None, index: Path, trackers: list[str], split: 
         gt[seq.name] = seq.gt
         for name in trackers:
             boxes[name][seq.name], _ = track(name, frames, seq.gt[0], None)
-    return {name: float(evaluate(gt, boxes[name]).summary()["auc"]) for name in trackers}
+    summaries = {name: evaluate(gt, boxes[name]).summary() for name in trackers}
+    return {**{name: float(s["auc"]) for name, s in summaries.items()},
+            "ci": {name: [float(v) for v in s["intervals"]["auc"]] for name, s in summaries.items()}}
 
 
 def main() -> None:

@@ -18,7 +18,7 @@ train:
     # TAE's global gamma base alpha (one logit per channel) moves ~lr per Adam step: at 1e-3 it stays
     # near its 0.25 init for the whole budget, so the Gamma curve never outgrows Log; x30 lets it
     # reach its range within the budget as it does in the paper's 30 epochs
-    lr_scales: {alpha.logit: 30}
+    lr_scales: {alpha: {logit: 30}}   # i.e. alpha.logit; override with train.optim.lr_scales.alpha.logit=1
 # `tae train-enhancer`: the baselines keep their published optimiser but train on the same budget.
 train_enhancer:
   epochs: ${train.epochs}

@@ -39,7 +39,7 @@ model:
   mask_stride: 2
   mask_floor: 0.0
   objectness_pool: 4
-  objectness_width: 16
+  objectness_width: 32
   objectness_norm: true
   objectness_rgb: true
   alpha_range:
@@ -53,6 +53,7 @@ model:
   gpp_input: 64
   gpp_bias_init: null
   gpp_temperature: 1.0
+  gpp_max_weight: 0.9
   lambda_loc: 1.0
   lambda_exp: 1.0
   lambda_col: 0.2
@@ -79,7 +80,7 @@ train:
   run_name: tae
   out_dir: models/tae
   metrics_file: metrics/train.json
-  epochs: 4
+  epochs: 16
   batch_size: 4
   num_workers: 0
   seed: 0
@@ -108,6 +109,9 @@ train:
     lr: 0.001
     weight_decay: 0.0001
     grad_clip: 0.1
+    lr_scales:
+      alpha:
+        logit: 30
 train_enhancer:
   use_recipe: true
   run_name: null
@@ -115,7 +119,7 @@ train_enhancer:
   metrics_file: null
   paired_root: null
   init_weights: null
-  epochs: 4
+  epochs: 16
   steps: null
   batch_size: 4
   data:
@@ -581,7 +585,7 @@ models:
     mask_stride: 2
     mask_floor: 0.0
     objectness_pool: 4
-    objectness_width: 16
+    objectness_width: 32
     objectness_norm: true
     objectness_rgb: true
     alpha_range:
@@ -595,6 +599,7 @@ models:
     gpp_input: 64
     gpp_bias_init: null
     gpp_temperature: 1.0
+    gpp_max_weight: 0.9
     lambda_loc: 1.0
     lambda_exp: 1.0
     lambda_col: 0.2
@@ -627,7 +632,7 @@ models:
     mask_stride: 2
     mask_floor: 0.0
     objectness_pool: 4
-    objectness_width: 16
+    objectness_width: 32
     objectness_norm: true
     objectness_rgb: true
     alpha_range:
@@ -641,6 +646,7 @@ models:
     gpp_input: 64
     gpp_bias_init: null
     gpp_temperature: 1.0
+    gpp_max_weight: 0.9
     lambda_loc: 0.0
     lambda_exp: 1.0
     lambda_col: 0.2
@@ -673,7 +679,7 @@ models:
     mask_stride: 2
     mask_floor: 0.0
     objectness_pool: 4
-    objectness_width: 16
+    objectness_width: 32
     objectness_norm: true
     objectness_rgb: true
     alpha_range:
@@ -687,6 +693,7 @@ models:
     gpp_input: 64
     gpp_bias_init: null
     gpp_temperature: 1.0
+    gpp_max_weight: 0.9
     lambda_loc: 0.5
     lambda_exp: 1.0
     lambda_col: 0.2
@@ -719,7 +726,7 @@ models:
     mask_stride: 2
     mask_floor: 0.0
     objectness_pool: 4
-    objectness_width: 16
+    objectness_width: 32
     objectness_norm: true
     objectness_rgb: true
     alpha_range:
@@ -733,6 +740,7 @@ models:
     gpp_input: 64
     gpp_bias_init: null
     gpp_temperature: 1.0
+    gpp_max_weight: 0.9
     lambda_loc: 1.0
     lambda_exp: 1.0
     lambda_col: 0.2
@@ -765,7 +773,7 @@ models:
     mask_stride: 2
     mask_floor: 0.0
     objectness_pool: 4
-    objectness_width: 16
+    objectness_width: 32
     objectness_norm: true
     objectness_rgb: true
     alpha_range:
@@ -779,6 +787,7 @@ models:
     gpp_input: 64
     gpp_bias_init: null
     gpp_temperature: 1.0
+    gpp_max_weight: 0.9
     lambda_loc: 1.5
     lambda_exp: 1.0
     lambda_col: 0.2
@@ -811,7 +820,7 @@ models:
     mask_stride: 2
     mask_floor: 0.0
     objectness_pool: 4
-    objectness_width: 16
+    objectness_width: 32
     objectness_norm: true
     objectness_rgb: true
     alpha_range:
@@ -825,6 +834,7 @@ models:
     gpp_input: 64
     gpp_bias_init: null
     gpp_temperature: 1.0
+    gpp_max_weight: 0.9
     lambda_loc: 2.0
     lambda_exp: 1.0
     lambda_col: 0.2
