@@ -80,8 +80,8 @@ def test_dvc_repro_produces_metrics_and_reports(tiny_study):
     tables = (repo / "reports" / "tables.md").read_text()
     assert "KCF(+TAE)" in tables and "MOSSE(+TAE)" in tables
     assert (repo / "reports" / "tables" / "table1.tex").read_text().startswith("% table1")
-    aware = (repo / "reports" / "tables" / "table2_target_awareness.md").read_text()
-    assert "| +TAE |" in aware and "TAG" in aware  # metrics/train/tae.json's test-crop diagnostics
+    aware = (repo / "reports" / "tables" / "table1_target_awareness.md").read_text()
+    assert "| TAE |" in aware and "TAG" in aware  # metrics/train/tae.json's test-crop diagnostics
     for figure in ("trackers/success.png", "trackers/precision.png", "enhancers/success.png", "qualitative.png"):
         assert (repo / "reports" / "figures" / "synth" / figure).stat().st_size > 1000
     assert "NOT the paper" in (repo / "reports" / "results.md").read_text()

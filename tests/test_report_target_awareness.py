@@ -7,7 +7,7 @@ import json
 import pytest
 
 from tae.reporting.grid import Cell
-from tae.reporting.report import BuiltRow, read_target_awareness, target_awareness_table
+from tae.reporting.report import BuiltRow, TableSpec, read_target_awareness, target_awareness_table
 
 
 def _rows() -> list[BuiltRow]:
@@ -28,15 +28,17 @@ def test_rows_with_training_diagnostics_are_listed(tmp_path):
     (tmp_path / "gamma.json").write_text(json.dumps({"test": {"loss": 0.3}}))  # no diagnostics: not listed
     found = read_target_awareness(tmp_path, ["none", "gamma", "tae_ta", "tae"])
     assert set(found) == {"tae_ta", "tae"} and found["tae"]["weight_max"] == pytest.approx(0.81)
-    md = target_awareness_table(_rows(), found, "markdown")
+    spec = TableSpec.from_config({"name": "table3", "layout": "enhancer_rows", "row_labels": {"tae_ta": "Baseline+TA"}})
+    labels = {"tae": "TAE", "gamma": "Gamma"}
+    md = target_awareness_table(spec, _rows(), labels, found, "markdown")
     lines = md.splitlines()
-    assert lines[0].startswith("| Row | TAG | noise amp. | obj. IoU |")
-    assert "| +Baseline+TA | 0.200 | – | 0.40 | – | – | – | – |" in lines
-    assert "| +Baseline+TA+MC | 0.123 | 1.05 | 0.52 | 0.30 | 0.60 | 0.10 | 0.81 |" in lines
+    assert lines[0].startswith("| Enhancer | TAG | noise amp. | obj. IoU |")
+    assert lines[2:4] == ["| Baseline+TA | 0.200 | – | 0.40 | – | – | – | – |",
+                          "| TAE | 0.123 | 1.05 | 0.52 | 0.30 | 0.60 | 0.10 | 0.81 |"]
     assert not any("Gamma" in line or "CSRT" in line for line in lines)
-    tex = target_awareness_table(_rows(), found, "latex")
+    tex = target_awareness_table(spec, _rows(), labels, found, "latex")
     assert r"$\gamma$" in tex and tex.count(r"\\") == 3  # head and two rows
-    assert target_awareness_table(_rows(), {}, "markdown") == ""
+    assert target_awareness_table(spec, _rows(), labels, {}, "markdown") == ""
 
 
 def test_a_broken_metrics_file_names_itself(tmp_path):

@@ -57,6 +57,10 @@ class TableSpec:
                              f"got {data.get('layout')!r}")
         return cls(**data)
 
+    def label(self, enhancer: str, labels: Mapping[str, str]) -> str:
+        """The display name of ``enhancer`` in this table (``row_labels``, else ``labels``, else the name)."""
+        return self.row_labels.get(enhancer) or labels.get(enhancer) or enhancer
+
 
 @dataclass(frozen=True)
 class BuiltRow:
@@ -72,7 +76,7 @@ def build_rows(spec: TableSpec, benchmarks: Sequence[str], trackers: Sequence[st
     """The rows of ``spec`` over ``benchmarks`` (cells name ``results/<b>/<t>/<e>``)."""
 
     def name(enhancer: str) -> str:
-        return spec.row_labels.get(enhancer) or labels.get(enhancer) or enhancer
+        return spec.label(enhancer, labels)
 
     def tname(tracker: str) -> str:
         return tracker_labels.get(tracker) or tracker
@@ -200,19 +204,17 @@ def read_target_awareness(metrics_root: Path, enhancers: Sequence[str], split: s
     return out
 
 
-def target_awareness_table(rows: Sequence[BuiltRow], diagnostics: Mapping[str, Mapping[str, float]], fmt: str) -> str:
-    """Companion table of a table's trained enhancers: target-aware gain, background noise
-    amplification, objectness IoU and fusion weights on the test-split crops (``docs/tae.md``)."""
-    listed: dict[str, str] = {}
-    for row in rows:
-        for cell in row.cells.values():
-            if cell.enhancer in diagnostics:
-                listed.setdefault(cell.enhancer, row.label)
+def target_awareness_table(spec: TableSpec, rows: Sequence[BuiltRow], labels: Mapping[str, str],
+                           diagnostics: Mapping[str, Mapping[str, float]], fmt: str) -> str:
+    """Companion table of a table's trained enhancers, one row each in table order: target-aware
+    gain, background noise amplification, objectness IoU and fusion weights on the test-split crops
+    (``docs/tae.md``)."""
+    listed = list(dict.fromkeys(c.enhancer for r in rows for c in r.cells.values() if c.enhancer in diagnostics))
     if not listed:
         return ""
-    body = [[label, *(form.format(diagnostics[e][key]) if key in diagnostics[e] else "–"
-                      for key, _, form in TARGET_AWARENESS_COLUMNS)] for e, label in listed.items()]
-    heads = ["Row", *(head for _, head, _ in TARGET_AWARENESS_COLUMNS)]
+    body = [[spec.label(e, labels), *(form.format(diagnostics[e][key]) if key in diagnostics[e] else "–"
+                                      for key, _, form in TARGET_AWARENESS_COLUMNS)] for e in listed]
+    heads = ["Enhancer", *(head for _, head, _ in TARGET_AWARENESS_COLUMNS)]
     return _companion_table(heads, body, 1, fmt, "On the fixed test-split crops after training (`tae train`): TAG = "
                             "target-aware gain (0 for any global tone curve), noise amp. = background high-pass std "
                             "output / input, obj. IoU = O > 0.5 vs the box, w = mean fusion weight per curve, largest w "

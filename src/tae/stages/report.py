@@ -78,11 +78,11 @@ def run(cfg: DictConfig) -> Path:
                               significance_table(rows, comparisons, spec.metrics, "latex"))
         diagnostics = read_target_awareness(Path(cfg.paths.metrics) / "train",
                                             sorted({c.enhancer for r in rows for c in r.cells.values()}))
-        aware_md = target_awareness_table(rows, diagnostics, "markdown")
+        aware_md = target_awareness_table(spec, rows, labels, diagnostics, "markdown")
         if aware_md:
             write_text_atomic(out / "tables" / f"{spec.name}_target_awareness.md", aware_md)
             write_text_atomic(out / "tables" / f"{spec.name}_target_awareness.tex",
-                              target_awareness_table(rows, diagnostics, "latex"))
+                              target_awareness_table(spec, rows, labels, diagnostics, "latex"))
         md_parts += [md, sig_md, aware_md]
         tex_parts.append(tex)
     write_text_atomic(out / "tables.md", "\n".join(p for p in md_parts if p))
