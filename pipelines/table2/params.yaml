@@ -110,7 +110,8 @@ train:
     weight_decay: 0.0001
     grad_clip: 0.1
     lr_scales:
-      alpha.logit: 30
+      alpha:
+        logit: 30
 train_enhancer:
   use_recipe: true
   run_name: null
