@@ -87,7 +87,7 @@ def test_resume_and_regenerate(tmp_path):
     digest = _digest(root)
     victim = first.split("train")[0].name
     (root / "meta" / f"{victim}.json").unlink()  # as if killed before this sequence was published
-    (root / "data_seq" / victim / "000002.png").unlink()
+    (root / "data_seq" / victim / "000002.jpg").unlink()
     build_benchmark(root, preset="tiny", seed=1, **SHORT)
     assert _digest(root) == digest
     other = build_benchmark(root, preset="tiny", seed=2, **SHORT)  # other parameters: regenerated

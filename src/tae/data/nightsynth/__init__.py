@@ -17,6 +17,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from tae.atomic import write_bytes_atomic
 from tae.data.frames import write_frame
 from tae.data.generated import claim_output, render_missing
 from tae.data.index import write_json_atomic
@@ -39,7 +40,7 @@ from tae.data.sequence import Benchmark
 
 __all__ = ["ATTRIBUTE_NAMES", "CATEGORIES", "PRESETS", "Preset", "build_benchmark", "plan_sequences", "render_sequence"]
 
-GENERATOR_VERSION = 2
+GENERATOR_VERSION = 3
 
 
 def _largest_remainder(weights: np.ndarray, total: int, floor: int) -> np.ndarray:
@@ -80,10 +81,15 @@ def render_sequence(root: Path, preset: Preset, seed: int, entry: dict[str, Any]
     for folder in FRAME_DIRS:
         (staging / folder).mkdir(parents=True)
     renderer = SequenceRenderer(preset, seed, entry["index"], entry["category"], entry["length"])
-    night_ext = ".jpg" if preset.jpeg_quality else ".png"
+    # With camera processing the night frames are the camera's own JPEG files; without it, the
+    # sensor output is stored losslessly (PNG) or, where the preset asks, as JPEG.
+    night_ext = ".jpg" if preset.camera_processing or preset.jpeg_quality else ".png"
     for t, frame in enumerate(renderer.track_and_frames()):
-        write_frame(staging / "data_seq" / frame_name(t, night_ext), frame.night, preset.jpeg_quality)
-        write_frame(staging / "low2" / frame_name(t, night_ext), frame.low2, preset.jpeg_quality)
+        for folder, rgb, jpeg in (("data_seq", frame.night, frame.night_jpeg), ("low2", frame.low2, frame.low2_jpeg)):
+            if jpeg is not None:
+                write_bytes_atomic(staging / folder / frame_name(t, night_ext), jpeg)
+            else:
+                write_frame(staging / folder / frame_name(t, night_ext), rgb, preset.jpeg_quality)
         write_frame(staging / "high" / frame_name(t, ".png"), frame.high)
         write_frame(staging / "light" / frame_name(t, ".png"), frame.light)
     track = renderer.track

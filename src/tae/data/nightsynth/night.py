@@ -95,23 +95,33 @@ def sample_night(rng: np.random.Generator, n: int, light_change: bool, processin
     )
 
 
-def process(rgb: np.ndarray, processing: CameraProcessing | None) -> np.ndarray:
-    """The stored 8-bit frame of the sensor's 8-bit output ``rgb`` after ``processing`` (see :class:`CameraProcessing`)."""
-    if processing is None:
-        return rgb
+def camera_jpeg(rgb: np.ndarray, processing: CameraProcessing) -> bytes:
+    """The JPEG file the camera stores for its sensor's 8-bit output ``rgb`` (see :class:`CameraProcessing`)."""
     p = processing
-    ycc = cv2.cvtColor(rgb, cv2.COLOR_RGB2YCrCb).astype(np.float32)
-    y = ycc[..., 0]
+    ycc = cv2.cvtColor(rgb, cv2.COLOR_RGB2YCrCb)
+    y = ycc[..., 0].astype(np.float32)
     smooth = cv2.GaussianBlur(y, (0, 0), p.luma_sigma)
     weight = np.clip(2.0 - smooth * np.float32(1.0 / p.dark_luma), 0.0, 1.0)  # 1 below dark_luma, 0 above twice it
-    y += weight * (smooth - y)
+    smooth -= y
+    smooth *= weight
+    y += smooth
     y += np.float32(p.sharpen) * (y - cv2.GaussianBlur(y, (0, 0), 1.5))
-    ycc[..., 1:] = cv2.GaussianBlur(ycc[..., 1:], (0, 0), p.chroma_sigma)
-    out = cv2.cvtColor(np.clip(ycc + 0.5, 0, 255).astype(np.uint8), cv2.COLOR_YCrCb2RGB)
-    ok, data = cv2.imencode(".jpg", out[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, int(p.quality)])
+    chroma = cv2.GaussianBlur(ycc[..., 1:].astype(np.float32), (0, 0), p.chroma_sigma)
+    out = _saturate(cv2.merge([y, chroma]), cv2.CV_8U)
+    ok, data = cv2.imencode(".jpg", cv2.cvtColor(out, cv2.COLOR_YCrCb2BGR), [cv2.IMWRITE_JPEG_QUALITY, int(p.quality)])
     if not ok:
         raise RuntimeError("JPEG encoding of a NightSynth frame failed")
-    return np.ascontiguousarray(cv2.imdecode(data, cv2.IMREAD_COLOR)[..., ::-1])
+    return data.tobytes()
+
+
+def decode_jpeg(data: bytes) -> np.ndarray:
+    """RGB uint8 pixels of a JPEG file's bytes (as every frame reader decodes them)."""
+    return cv2.cvtColor(cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+
+
+def process(rgb: np.ndarray, processing: CameraProcessing | None) -> np.ndarray:
+    """The stored 8-bit frame of the sensor's 8-bit output ``rgb`` after ``processing`` (None: ``rgb`` itself)."""
+    return rgb if processing is None else decode_jpeg(camera_jpeg(rgb, processing))
 
 
 def illumination_track(rng: np.random.Generator, params: NightParams, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -156,9 +166,16 @@ def tone_table(params: NightParams) -> np.ndarray:
     return np.round(255.0 * np.clip(curve, 0.0, 1.0)).astype(np.uint8)
 
 
-def _lookup(table: np.ndarray, linear: np.ndarray) -> np.ndarray:
-    index = np.clip(linear * (LUT_SIZE - 1) + 0.5, 0, LUT_SIZE - 1).astype(np.uint16)
-    return table[index]
+def _saturate(values: np.ndarray, depth: int, scale: float = 1.0, offset: float = 0.0) -> np.ndarray:
+    """``values · scale + offset`` rounded to the nearest integer and clamped to the range of ``depth`` (one pass)."""
+    return cv2.addWeighted(values, scale, values, 0.0, offset, dtype=depth)
+
+
+def _lookup(table: np.ndarray, linear: np.ndarray, scale: float = 1.0, offset: float = 0.0) -> np.ndarray:
+    """``table`` at the level nearest to ``linear · scale + offset`` (full scale 1, clamped to [0, 1])."""
+    linear = np.asarray(linear, np.float32)
+    top = LUT_SIZE - 1  # 16-bit saturation clamps the index to [0, LUT_SIZE - 1]
+    return np.take(table, _saturate(linear, cv2.CV_16U, scale * top, offset * top))
 
 
 def tone(signal: np.ndarray, params: NightParams) -> np.ndarray:
@@ -172,12 +189,16 @@ def expose(radiance: np.ndarray, exposure: float, params: NightParams, seed: int
     Shot noise is drawn by its normal approximation (variance = mean electrons, so the noise grows
     with the signal, as Poisson noise does), plus Gaussian read noise; ``seed`` fixes the draw.
     """
-    electrons = np.clip(radiance * np.float32(exposure * params.full_well), 0.0, params.full_well * 4)
+    electrons = radiance * np.float32(exposure * params.full_well)
+    np.clip(electrons, 0.0, params.full_well * 4, out=electrons)
     noise = np.empty_like(electrons)
     cv2.setRNGSeed(int(seed) % (2**31 - 1))
     cv2.randn(noise, 0.0, 1.0)
-    noisy = electrons + np.sqrt(electrons + np.float32(params.read_noise**2)) * noise
-    return _lookup(table if table is not None else tone_table(params), noisy * np.float32(1.0 / params.full_well) + np.float32(params.black_level))
+    std = electrons + np.float32(params.read_noise**2)
+    np.sqrt(std, out=std)
+    noise *= std
+    noise += electrons  # the noisy signal, in electrons
+    return _lookup(table if table is not None else tone_table(params), noise, 1.0 / params.full_well, params.black_level)
 
 
 def auto_exposure(radiance: np.ndarray, params: NightParams) -> float:
@@ -187,7 +208,7 @@ def auto_exposure(radiance: np.ndarray, params: NightParams) -> float:
     lo, hi = -12.0, 12.0
     for _ in range(30):
         mid = (lo + hi) / 2
-        mean = float((_lookup(table, small * np.exp(mid) + params.black_level) @ LUMA).mean())
+        mean = float((_lookup(table, small, float(np.exp(mid)), params.black_level) @ LUMA).mean())
         lo, hi = (mid, hi) if mean < params.target_mean_luma else (lo, mid)
     return float(np.exp((lo + hi) / 2))
 

@@ -23,7 +23,9 @@ class Preset:
     width: int
     height: int
     texture_size: int  # side of the static world texture, in texels
-    jpeg_quality: int | None = None  # None: lossless PNG night frames; else JPEG at this quality
+    # Night frames without camera processing: None stores them as lossless PNG, else as JPEG at this
+    # quality. With camera processing they are the camera's own JPEG files (its quality, 35-70).
+    jpeg_quality: int | None = None
     darksot_proportions: bool = False  # class counts follow DarkSOT's (else: every class in both splits)
     camera_processing: bool = True  # in-camera noise reduction, sharpening and compression of the night frames
     # Per-sequence probabilities of the scripted events that drive the attributes.
@@ -56,7 +58,7 @@ PRESETS: dict[str, Preset] = {
         width=1280,
         height=720,
         texture_size=2560,
-        jpeg_quality=95,
+        jpeg_quality=95,  # applies with camera_processing=false
         darksot_proportions=True,
     ),
 }

@@ -14,10 +14,11 @@ from tae.data.nightsynth.night import (
     NightParams,
     auto_exposure,
     bloom,
+    camera_jpeg,
+    decode_jpeg,
     encode_srgb,
     expose,
     illumination_track,
-    process,
     sample_night,
     tone_table,
 )
@@ -43,6 +44,10 @@ class Frame:
     target_alpha: np.ndarray  # (H, W) coverage of the target, before occlusion
     visible: float
     illumination: float
+    # The JPEG files the camera stored for ``night`` and ``low2`` (camera processing on; else None):
+    # written as they are, so the stored frames are the camera's own, not a re-encoding of them.
+    night_jpeg: bytes | None = None
+    low2_jpeg: bytes | None = None
 
 
 def initial_size(rng: np.random.Generator, width: int) -> float:
@@ -104,6 +109,7 @@ class SequenceRenderer:
                 centre = xy[t] + rng.normal(0, 0.6, 2)
                 if np.linalg.norm(centre - xy[0]) > 1.6 * radius + clear:
                     add_tree(scene, rng, *centre, radius)
+        self.occluded = bool(scene.occluder[..., 3].max() > 0)  # else its (empty) texture need not be warped
         camera_events = CameraEvents(events["zoom"], events["rotate"], events["fast"], events["lag"])
         self.camera = plan_camera(rng, xy, self.size, initial_size(rng, preset.width), self._box_size, camera_events)
         night_rng = np.random.default_rng(self.night_seed)
@@ -197,9 +203,10 @@ class SequenceRenderer:
         cam, scene = self.camera, self.scene
         hom = cam.ground_homography(t, scene.texels_per_metre)
         # Beyond its edge the town continues mirrored, so high, oblique views see no border.
-        albedo, emit, occ = (
+        textures = (scene.albedo, scene.emit, scene.occluder) if self.occluded else (scene.albedo, scene.emit)
+        albedo, emit, *occluder = (
             cv2.warpPerspective(tex, hom, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT_101)
-            for tex in (scene.albedo, scene.emit, scene.occluder)
+            for tex in textures
         )
         # Lamp irradiance is smooth: warped at half resolution, then upsampled.
         half = np.diag([0.5, 0.5, 1.0]) @ hom
@@ -209,7 +216,6 @@ class SequenceRenderer:
         albedo[:horizon] = 0.0
         lamp[:horizon] = 0.0
         emit[:horizon] = 0.0
-        occ[:horizon] = 0.0
         layers = Layers(albedo=albedo, emit=emit, light=np.zeros_like(albedo))
         agents = [self.target] + self.others
         depth = [float(cam.project(t, np.c_[a.xy[t : t + 1], [[0.0]]])[1][0]) for a in agents]
@@ -227,8 +233,11 @@ class SequenceRenderer:
             elif target_region is not None:
                 over[region] = 1 - (1 - over[region]) * (1 - alpha)
         albedo, emit, local = layers.albedo, layers.emit, layers.light
-        a = occ[..., 3:4]
-        if a.max() > 0:  # trees or a bridge in view: they cover the ground, the lights and the agents
+        occ = occluder[0] if occluder else None
+        if occ is not None:
+            occ[:horizon] = 0.0
+        if occ is not None and occ[..., 3].max() > 0:  # trees or a bridge in view: they cover the ground, the lights and the agents
+            a = occ[..., 3:4]
             keep = 1 - a
             albedo *= keep
             albedo += occ[..., :3] * a
@@ -252,8 +261,12 @@ class SequenceRenderer:
         radiance[:horizon] += (ambient * 0.3)[None, None, :]
         if self.exposure is None:
             self.exposure = auto_exposure(radiance, p)
-        night = process(expose(radiance, self.exposure, p, self.noise_seed + 2 * t, self.tone_table), p.processing)
-        low2 = process(expose(radiance, self.exposure * p.second_exposure, p, self.noise_seed + 2 * t + 1, self.tone_table), p.processing)
+        night = expose(radiance, self.exposure, p, self.noise_seed + 2 * t, self.tone_table)
+        low2 = expose(radiance, self.exposure * p.second_exposure, p, self.noise_seed + 2 * t + 1, self.tone_table)
+        night_jpeg = low2_jpeg = None
+        if p.processing is not None:
+            night_jpeg, low2_jpeg = camera_jpeg(night, p.processing), camera_jpeg(low2, p.processing)
+            night, low2 = decode_jpeg(night_jpeg), decode_jpeg(low2_jpeg)
         albedo *= np.float32(DAYLIGHT)
         high = encode_srgb(albedo)
         high[:horizon] = encode_srgb(np.array(SKY_DAY, np.float32))
@@ -263,7 +276,7 @@ class SequenceRenderer:
         light = encode_srgb(sources)
         target_lamp = float(scene.sample(scene.lamp, self.target.xy[t : t + 1])[0] @ LUMA)
         illumination = float(ambient @ LUMA + self.lamp_scale[t] * target_lamp)
-        return Frame(night, low2, high, light, target_alpha, visible, illumination)
+        return Frame(night, low2, high, light, target_alpha, visible, illumination, night_jpeg, low2_jpeg)
 
 
 def _traffic_mix() -> list[float]:

@@ -217,6 +217,7 @@ def render_agent(agent: Agent, t: int, camera: CameraTrack, layers: Layers, nigh
 # camera is low in front of (or behind) the vehicle.
 HEAD_LAMP, TAIL_LAMP = (60.0, 58.0, 50.0), (12.0, 0.6, 0.3)
 HEAD_LOBE, TAIL_LOBE = (6.0, 0.03), (2.0, 0.1)
+BEAM_COLOUR = np.array([0.2, 0.19, 0.17], np.float32)  # irradiance of one beam trapezoid on the road
 
 
 def _draw_lights(agent: Agent, t: int, camera: CameraTrack, layers: Layers) -> None:
@@ -251,10 +252,19 @@ def _draw_lights(agent: Agent, t: int, camera: CameraTrack, layers: Layers) -> N
     x1, y1 = min(int(np.ceil(hi[0])) + pad + 1, w), min(int(np.ceil(hi[1])) + pad + 1, h)
     if x1 <= x0 or y1 <= y0 or (x1 - x0) * (y1 - y0) > 4 * w * h:
         return
-    overlay = np.zeros((y1 - y0, x1 - x0, 3), np.float32)
+    # The beam is smooth (blurred by sigma), so it is blurred on a grid ``step`` times coarser
+    # (sigma/step >= 2 cells; drawn at full resolution and area-averaged, so its light is kept)
+    # and upsampled; one channel, as its colour is one.
+    step = max(1, int(sigma / 2))
+    rows, cols = -(-(y1 - y0) // step), -(-(x1 - x0) // step)
+    beam, quad_mask = np.zeros((rows * step, cols * step), np.float32), np.zeros((rows * step, cols * step), np.float32)
     for uv in quads:
-        beam = np.zeros_like(overlay)
-        _fill(beam, uv - [x0, y0], (0.2, 0.19, 0.17))
-        overlay += beam
-    overlay = cv2.GaussianBlur(overlay, (0, 0), sigma)
-    layers.light[y0:y1, x0:x1] += overlay  # it lights the road and whatever stands on it
+        quad_mask.fill(0.0)
+        _fill(quad_mask, uv - [x0, y0], 1.0)
+        beam += quad_mask
+    if step > 1:
+        beam = cv2.resize(beam, (cols, rows), interpolation=cv2.INTER_AREA)
+    beam = cv2.GaussianBlur(beam, (0, 0), sigma / step)
+    if step > 1:
+        beam = cv2.resize(beam, (cols * step, rows * step), interpolation=cv2.INTER_LINEAR)
+    layers.light[y0:y1, x0:x1] += beam[: y1 - y0, : x1 - x0, None] * BEAM_COLOUR  # it lights the road and whatever stands on it
