@@ -111,7 +111,7 @@ def render_sequence(root: Path, preset: Preset, seed: int, entry: dict[str, Any]
             "focal_px": [round(float(v), 3) for v in cam.focal],
         },
         "night": asdict(renderer.night_params),
-        "exposure": renderer.exposure,
+        "exposure": [round(float(v), 6) for v in renderer.exposure],
     }
     publish_sequence(root, staging, name, meta)
     return name

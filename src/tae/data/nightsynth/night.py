@@ -22,7 +22,7 @@ LUMA_SIGMA = (0.8, 1.6)
 DARK_LUMA = (24.0, 48.0)
 QUALITY = (35, 70)
 TOE = (0.005, 0.02)
-MEAN_LUMA = 24.0  # median of the mean luma auto-exposure aims at
+MEAN_LUMA = 21.0  # median of the mean luma auto-exposure aims at
 
 
 @dataclass(frozen=True)
@@ -201,6 +201,13 @@ def expose(radiance: np.ndarray, exposure: float, params: NightParams, seed: int
     return _lookup(table if table is not None else tone_table(params), noise, 1.0 / params.full_well, params.black_level)
 
 
+def metered_luma(radiance: np.ndarray, exposure: float, params: NightParams, table: np.ndarray | None = None) -> float:
+    """Mean luma of the noise-free frame of ``radiance`` at ``exposure``, on a 4× coarser grid (what auto-exposure meters)."""
+    small = cv2.resize(radiance, None, fx=0.25, fy=0.25, interpolation=cv2.INTER_AREA)
+    table = table if table is not None else tone_table(params)
+    return float((_lookup(table, small, exposure, params.black_level) @ LUMA).mean())
+
+
 def auto_exposure(radiance: np.ndarray, params: NightParams) -> float:
     """The exposure at which the noise-free frame's mean luma equals ``params.target_mean_luma``."""
     small = cv2.resize(radiance, None, fx=0.25, fy=0.25, interpolation=cv2.INTER_AREA)
@@ -211,6 +218,21 @@ def auto_exposure(radiance: np.ndarray, params: NightParams) -> float:
         mean = float((_lookup(table, small, float(np.exp(mid)), params.black_level) @ LUMA).mean())
         lo, hi = (mid, hi) if mean < params.target_mean_luma else (lo, mid)
     return float(np.exp((lo + hi) / 2))
+
+
+# Auto-exposure keeps running after the first frame, as a UAV camera's does: each frame it moves
+# the exposure by AE_RATE of the (log) error of the last frame's metered luma, times gamma (luma
+# grows as exposure^(1/gamma)), at most AE_MAX_STEP in log units: a time constant of ~1/AE_RATE
+# frames, slow enough not to flicker, so a scene that darkens or a light that dims is compensated
+# within a second.
+AE_RATE = 0.08
+AE_MAX_STEP = 0.05
+
+
+def next_exposure(exposure: float, metered: float, params: NightParams) -> float:
+    """The exposure of the next frame after one metered at ``metered`` mean luma with ``exposure``."""
+    error = np.log(params.target_mean_luma / max(metered, 0.5))
+    return float(exposure * np.exp(np.clip(AE_RATE * params.gamma * error, -AE_MAX_STEP, AE_MAX_STEP)))
 
 
 def _srgb_table() -> np.ndarray:

@@ -19,6 +19,8 @@ from tae.data.nightsynth.night import (
     encode_srgb,
     expose,
     illumination_track,
+    metered_luma,
+    next_exposure,
     sample_night,
     tone_table,
 )
@@ -78,7 +80,8 @@ class SequenceRenderer:
                 break
         else:
             raise RuntimeError(f"NightSynth could not place a visible {category} in sequence {index} (seed {seed})")
-        self.exposure: float | None = None
+        self.exposure: list[float] | None = None  # per frame, set by auto-exposure as frames are rendered
+        self._metered = 0.0
         self.noise_seed = int(rng.integers(2**30))
         self.tone_table = tone_table(self.night_params)
 
@@ -123,7 +126,7 @@ class SequenceRenderer:
         w, h = self.size
         if not np.isfinite(box).all() or box[0] < 1 or box[1] < 1 or box[0] + box[2] > w - 1 or box[1] + box[3] > h - 1:
             return False
-        self.exposure, self.tone_table, self.noise_seed = 1.0, tone_table(self.night_params), 0
+        self.exposure, self.tone_table, self.noise_seed = [1.0], tone_table(self.night_params), 0
         return self.render(0).visible > 0.97
 
     def _box_size(self, camera: CameraTrack, t: int) -> float:
@@ -259,10 +262,14 @@ class SequenceRenderer:
         radiance += emit
         radiance += glow
         radiance[:horizon] += (ambient * 0.3)[None, None, :]
-        if self.exposure is None:
-            self.exposure = auto_exposure(radiance, p)
-        night = expose(radiance, self.exposure, p, self.noise_seed + 2 * t, self.tone_table)
-        low2 = expose(radiance, self.exposure * p.second_exposure, p, self.noise_seed + 2 * t + 1, self.tone_table)
+        if self.exposure is None:  # the first frame: auto-exposure settles on it before recording starts
+            self.exposure = [auto_exposure(radiance, p)]
+        elif t == len(self.exposure):  # later frames: the running auto-exposure, metered on the last frame
+            self.exposure.append(next_exposure(self.exposure[-1], self._metered, p))
+        exposure = self.exposure[t]
+        self._metered = metered_luma(radiance, exposure, p, self.tone_table)
+        night = expose(radiance, exposure, p, self.noise_seed + 2 * t, self.tone_table)
+        low2 = expose(radiance, exposure * p.second_exposure, p, self.noise_seed + 2 * t + 1, self.tone_table)
         night_jpeg = low2_jpeg = None
         if p.processing is not None:
             night_jpeg, low2_jpeg = camera_jpeg(night, p.processing), camera_jpeg(low2, p.processing)

@@ -295,11 +295,20 @@ def add_overpass(scene: Scene, centre: np.ndarray, direction: np.ndarray, width:
         _lamp_pool(scene, p[0], p[1], 6.0, np.array([1.0, 0.85, 0.6]) * 0.8)
 
 
+# Street and flood lights are not bare point sources: their optics (a "batwing" distribution) send
+# more light to wide angles, as road-lighting standards ask for uniform illuminance between poles,
+# and cut it off towards the horizon. Intensity I(θ) ∝ (1 + BATWING·tan²θ), tapered to none at
+# tanθ = CUT_OFF (76°): the ground irradiance is E(u) ∝ (1 + BATWING·u²)(1 + u²)^(-3/2)(1 - u²/CUT_OFF²)²
+# with u = r/h, 1 at the pool centre.
+BATWING = 1.0
+CUT_OFF = 4.0
+
+
 def _lamp_pool(scene: Scene, x: float, y: float, height: float, colour: np.ndarray) -> None:
-    """Add one lamp's ground irradiance, E(r) ∝ (1 + r²/h²)^(-3/2) (a point source h metres up)."""
+    """Add one lamp's ground irradiance around (x, y), ``height`` metres up (see BATWING)."""
     size = scene.lamp.shape[0]
     ppm = size / scene.extent  # the coarse grid while the town is built, full resolution afterwards
-    reach = int(3 * height * ppm)
+    reach = int(CUT_OFF * height * ppm)
     cx, cy = x * ppm, y * ppm
     i0, i1 = max(int(cy) - reach, 0), min(int(cy) + reach + 1, size)
     j0, j1 = max(int(cx) - reach, 0), min(int(cx) + reach + 1, size)
@@ -307,8 +316,10 @@ def _lamp_pool(scene: Scene, x: float, y: float, height: float, colour: np.ndarr
         return
     yy = (np.arange(i0, i1, dtype=np.float32) + 0.5 - cy)[:, None] / (height * ppm)
     xx = (np.arange(j0, j1, dtype=np.float32) + 0.5 - cx)[None, :] / (height * ppm)
-    q = 1.0 + xx * xx + yy * yy
-    falloff = 1.0 / (q * np.sqrt(q))
+    u2 = xx * xx + yy * yy
+    q = 1.0 + u2
+    taper = np.square(np.clip(1.0 - u2 * np.float32(1.0 / CUT_OFF**2), 0.0, 1.0))
+    falloff = (1.0 + np.float32(BATWING) * u2) * taper / (q * np.sqrt(q))
     scene.lamp[i0:i1, j0:j1] += falloff[..., None] * colour.astype(np.float32)
 
 
