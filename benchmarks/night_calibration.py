@@ -34,6 +34,9 @@ from tae.data.nightsynth import build_benchmark
 from tae.data.nightsynth.night import DARKTRACK_110, LUMA_GOAL_KEYS, luma_statistics, real_luma_ranges, target_statistics
 from tae.data.stills import build_stills
 from tae.evaluation.enhancement_gain import Goal, calibration_goals, enhancement_table, points
+from tae.evaluation.ope import evaluate
+from tae.evaluation.protocols import Protocol
+from tae.evaluation.results import read_results
 
 REPO = Path(__file__).resolve().parents[1]
 STILLS_CATEGORIES = r"^DJI_\d+_([a-z]+)_\d+$"
@@ -103,6 +106,31 @@ def _print_table(columns: dict[str, dict[str, dict[str, dict[str, float]]]], tra
         print("| " + " | ".join(cells) + " |")
 
 
+def delta_errors(sequences: list[Sequence], results: Path, trackers: list[str], enhancers: list[str]) -> dict[tuple[str, str], tuple[float, float]]:
+    """Per (tracker, enhancer): the mean over sequences of the per-sequence AUC Δ vs ``none`` and its
+    standard error (std / √n), in points: how much of a Δ one draw of sequences can give."""
+    protocol = Protocol.preset("v4r")
+    gt = {s.name: s.gt for s in sequences}
+    lengths = {n: len(b) for n, b in gt.items()}
+
+    def per_sequence(tracker: str, enhancer: str) -> np.ndarray:
+        predictions = read_results(results / tracker / enhancer, gt, protocol, lengths)
+        return np.array([evaluate({n: gt[n]}, {n: predictions[n]}, protocol, n_bootstrap=0).summary(intervals=False)["auc"] for n in gt])
+
+    out = {}
+    for tracker in trackers:
+        base = per_sequence(tracker, "none")
+        for enhancer in enhancers:
+            if enhancer != "none":
+                delta = 100.0 * (per_sequence(tracker, enhancer) - base)
+                out[tracker, enhancer] = (float(delta.mean()), float(delta.std(ddof=1) / np.sqrt(len(delta))))
+    return out
+
+
+def _print_errors(label: str, errors: dict[tuple[str, str], tuple[float, float]]) -> None:
+    print(f"  {label}: " + "; ".join(f"{t} {e} {m:+.1f} ± {se:.1f}" for (t, e), (m, se) in errors.items()))
+
+
 def _print_goals(goals: list[Goal]) -> None:
     for goal in goals:
         print(f"  [{'met' if goal.met else 'MISSED'}] {goal.name}: {goal.measured}")
@@ -152,6 +180,10 @@ def main(argv: list[str] | None = None) -> int:
         names = list(enhancers)
         print("\nOPE v4r AUC (Δ vs none in AUC points)")
         _print_table(columns, list(trackers), names)
+        print("\nPer-sequence Δ vs none, mean ± standard error over sequences (AUC points)")
+        _print_errors("NightSynth", delta_errors(test, work / "results" / "synth", list(trackers), names))
+        if stills_test:
+            _print_errors("stills", delta_errors(stills_test, work / "results" / "stills", list(trackers), names))
         print("\nGoals")
         goals = calibration_goals(columns["night"], columns["clean"], columns.get("stills"))
         references = [DARKTRACK_110]
