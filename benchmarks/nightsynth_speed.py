@@ -8,7 +8,9 @@ a temporary folder exactly as ``build_benchmark`` writes them) over ``--n-jobs``
 prints night frames per wall-clock second. With ``--baseline`` the same sequences are rendered by
 the generator of that source tree too, alternating with this tree's run by run, so both see the
 same machine load; it prints both speeds, their ratio and the load average (``os.getloadavg``)
-before and after. Each run is a fresh interpreter with ``OMP_NUM_THREADS=1``.
+before and after. It also prints frames per CPU-second (user + system time of the run and its
+worker processes), which the load of other work does not change much: ``--n-jobs`` times it is the
+speed on that many otherwise idle cores. Each run is a fresh interpreter with ``OMP_NUM_THREADS=1``.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -44,8 +47,11 @@ def timed_run(src: Path, args: argparse.Namespace) -> dict[str, float]:
     env = {**os.environ, "PYTHONPATH": str(src), "OMP_NUM_THREADS": "1"}
     command = [sys.executable, __file__, "--worker", "--preset", args.preset, "--every", str(args.every),
                "--n-jobs", str(args.n_jobs), "--seed", str(args.seed)]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     out = subprocess.run(command, env=env, check=True, capture_output=True, text=True).stdout
-    return json.loads(out.strip().splitlines()[-1])
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return {**json.loads(out.strip().splitlines()[-1]), "cpu_seconds": cpu}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -63,21 +69,26 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     trees = {"this tree": THIS_SRC} | ({"baseline": args.baseline.resolve()} if args.baseline else {})
     speeds: dict[str, list[float]] = {name: [] for name in trees}
+    per_cpu: dict[str, list[float]] = {name: [] for name in trees}
     load_before = os.getloadavg()
     for _ in range(args.repeat):
         for name, src in trees.items():
             run = timed_run(src, args)
             speeds[name].append(run["frames"] / run["seconds"])
+            per_cpu[name].append(run["frames"] / run["cpu_seconds"])
             print(f"  {name}: {run['sequences']} sequences, {run['frames']} frames in {run['seconds']:.1f} s "
-                  f"= {speeds[name][-1]:.1f} frames/s", flush=True)
+                  f"= {speeds[name][-1]:.1f} frames/s; {run['cpu_seconds']:.1f} CPU-s = {per_cpu[name][-1]:.2f} frames per CPU-second", flush=True)
     load_after = os.getloadavg()
     print(f"NightSynth {args.preset}, every {args.every}th sequence, {args.n_jobs} jobs, {os.cpu_count()} CPUs; "
           f"load average (1/5/15 min) before {load_before[0]:.2f}/{load_before[1]:.2f}/{load_before[2]:.2f}, "
           f"after {load_after[0]:.2f}/{load_after[1]:.2f}/{load_after[2]:.2f}")
     for name, values in speeds.items():
-        print(f"{name}: best {max(values):.1f} frames/s, median {sorted(values)[len(values) // 2]:.1f} over {len(values)} runs")
+        cpu = max(per_cpu[name])
+        print(f"{name}: best {max(values):.1f} frames/s, median {sorted(values)[len(values) // 2]:.1f} over {len(values)} runs; "
+              f"best {cpu:.2f} frames per CPU-second (= {args.n_jobs * cpu:.1f} frames/s on {args.n_jobs} idle cores)")
     if args.baseline:
-        print(f"speed-up over the baseline (best / best): {max(speeds['this tree']) / max(speeds['baseline']):.2f}x")
+        print(f"speed-up over the baseline (best / best): {max(speeds['this tree']) / max(speeds['baseline']):.2f}x wall-clock, "
+              f"{max(per_cpu['this tree']) / max(per_cpu['baseline']):.2f}x per CPU-second")
     return 0
 
 
