@@ -1,12 +1,13 @@
 """NightSynth against real night: tracker × enhancer OPE on NightSynth and on a ``stills`` benchmark, side by side.
 
     OMP_NUM_THREADS=1 PYTHONPATH=src python benchmarks/night_calibration.py [--preset default] [--seed 0]
-        [--stills ../shared/data/night_frames] [--stills-preset default] [--trackers kcf csrt mosse]
+        [--stills ../shared/data/night_frames] [--stills-preset default] [--stills-set key=value ...] [--trackers kcf csrt mosse]
         [--enhancers none gamma clahe zero_dce_pp tae] [--params params.yaml] [--n-jobs 2]
         [--work-dir DIR] [--synth-root DIR] [--set key=value ...] [--image docs/night_calibration.jpg]
 
 Generates NightSynth ``--preset`` (``--set`` overrides preset fields, e.g. ``--set n_train=0``) and the
-``stills`` benchmark of ``--stills`` (CSV ``boxes.csv``), runs every tracker of ``params.yaml``
+``stills`` benchmark of ``--stills`` (CSV ``boxes.csv``; ``--stills-set`` overrides its preset fields,
+e.g. ``--stills-set noise=0`` for no added sensor noise), runs every tracker of ``params.yaml``
 ``trackers`` with every enhancer of ``params.yaml`` ``enhancers`` (trained ones only where their
 weights exist) on NightSynth's test split, on its clean frames (``none``) and on ``stills``, scores
 OPE ``v4r`` and prints: the AUC table with Δ in points, the calibration goals
@@ -143,6 +144,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="NightSynth preset overrides")
     parser.add_argument("--stills", type=Path, default=REPO.parent / "shared" / "data" / "night_frames")
     parser.add_argument("--stills-preset", default="default")
+    parser.add_argument("--stills-set", nargs="*", default=[], metavar="KEY=VALUE", help="stills preset overrides, e.g. noise=0")
     parser.add_argument("--trackers", nargs="+", default=["kcf", "csrt", "mosse"])
     parser.add_argument("--enhancers", nargs="+", default=["none", "gamma", "clahe", "zero_dce_pp", "tae"])
     parser.add_argument("--params", type=Path, default=REPO / "params.yaml")
@@ -156,6 +158,10 @@ def main(argv: list[str] | None = None) -> int:
     enhancers = _configs(params, "enhancers", ["none", *[e for e in args.enhancers if e != "none"]])
     overrides = dict(item.split("=", 1) for item in args.set)
     overrides = {k: _value(v) for k, v in overrides.items()}
+    stills_overrides = {k: _value(v) for k, v in (item.split("=", 1) for item in args.stills_set)}
+    # Other stills settings are another benchmark: their frames and results get their own folders.
+    stills_key = args.stills_preset + "".join(f"_{k}={v}" for k, v in sorted(stills_overrides.items()))
+    stills_results = "stills" if stills_key == "default" else f"stills_{stills_key}"
     with tempfile.TemporaryDirectory() as tmp:
         work = args.work_dir or Path(tmp)
         start = time.perf_counter()
@@ -170,11 +176,11 @@ def main(argv: list[str] | None = None) -> int:
         }
         stills_test: list[Sequence] = []
         if (args.stills / "boxes.csv").is_file():
-            stills = build_stills(args.stills, work / f"stills_{args.stills_preset}", preset=args.stills_preset, seed=args.seed,
-                                  n_jobs=args.n_jobs, category_pattern=STILLS_CATEGORIES)
+            stills = build_stills(args.stills, work / f"stills_{stills_key}", preset=args.stills_preset, seed=args.seed,
+                                  n_jobs=args.n_jobs, category_pattern=STILLS_CATEGORIES, **stills_overrides)
             stills_test = stills.split("test")
-            print(f"stills {args.stills_preset} of {args.stills}: {len(stills_test)} sequences, {sum(len(s) for s in stills_test)} frames")
-            columns["stills"] = enhancement_table(stills_test, trackers, enhancers, work / "results" / "stills", n_jobs=args.n_jobs)
+            print(f"stills {stills_key} of {args.stills}: {len(stills_test)} sequences, {sum(len(s) for s in stills_test)} frames")
+            columns["stills"] = enhancement_table(stills_test, trackers, enhancers, work / "results" / stills_results, n_jobs=args.n_jobs)
         else:
             print(f"(no {args.stills}/boxes.csv: the stills column and the sign goals are skipped)", file=sys.stderr)
         names = list(enhancers)
@@ -183,7 +189,7 @@ def main(argv: list[str] | None = None) -> int:
         print("\nPer-sequence Δ vs none, mean ± standard error over sequences (AUC points)")
         _print_errors("NightSynth", delta_errors(test, work / "results" / "synth", list(trackers), names))
         if stills_test:
-            _print_errors("stills", delta_errors(stills_test, work / "results" / "stills", list(trackers), names))
+            _print_errors("stills", delta_errors(stills_test, work / "results" / stills_results, list(trackers), names))
         print("\nGoals")
         goals = calibration_goals(columns["night"], columns["clean"], columns.get("stills"))
         references = [DARKTRACK_110]

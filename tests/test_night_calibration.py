@@ -79,6 +79,9 @@ def test_calibration_goals():
     # mosse gamma on stills is +1.0 (not beyond the 1-point margin): no sign goal; clahe +1.2 vs -1.0: missed
     assert [n for n in goals if n.startswith("mosse")] == ["mosse: sign of the clahe delta as on stills (+1.2)"]
     assert not goals["mosse: sign of the clahe delta as on stills (+1.2)"].met
+    # without the reference tracker (e.g. a CSRT-only run) only the sign goals remain
+    without = {k: v for k, v in night.items() if k != "kcf"}
+    assert [g.name for g in calibration_goals(without, {}, stills)] == ["mosse: sign of the clahe delta as on stills (+1.2)"]
 
 
 def test_enhancement_table_runs_the_pipeline_runner(tmp_path):

@@ -125,11 +125,14 @@ def calibration_goals(
     lifts it by at least ``min_lift``; for every other tracker and enhancer, the sign of the Δ on
     NightSynth agrees with the one on ``stills`` wherever the ``stills`` Δ exceeds ``sign_margin``.
     """
-    drop = 100.0 * (clean[reference]["none"]["auc"] - night[reference]["none"]["auc"])
-    goals = [Goal(f"{reference}: clean - night >= {min_drop:g} AUC points", f"{drop:+.1f}", drop >= min_drop)]
-    for name in classical:
-        lift = points(night, reference, name)
-        goals.append(Goal(f"{reference}: {name} lifts night AUC by >= {min_lift:g} points", f"{lift:+.1f}", lift >= min_lift))
+    goals = []
+    if reference in night and reference in clean:  # (a table without the reference tracker has only the sign goals)
+        drop = 100.0 * (clean[reference]["none"]["auc"] - night[reference]["none"]["auc"])
+        goals.append(Goal(f"{reference}: clean - night >= {min_drop:g} AUC points", f"{drop:+.1f}", drop >= min_drop))
+        for name in classical:
+            if name in night[reference]:
+                lift = points(night, reference, name)
+                goals.append(Goal(f"{reference}: {name} lifts night AUC by >= {min_lift:g} points", f"{lift:+.1f}", lift >= min_lift))
     for tracker, row in (stills or {}).items():
         if tracker == reference or tracker not in night:
             continue
