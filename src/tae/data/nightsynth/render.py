@@ -14,10 +14,13 @@ from tae.data.nightsynth.night import (
     NightParams,
     auto_exposure,
     bloom,
+    camera_jpeg,
+    decode_jpeg,
     encode_srgb,
     expose,
     illumination_track,
-    process,
+    metered_luma,
+    next_exposure,
     sample_night,
     tone_table,
 )
@@ -43,6 +46,10 @@ class Frame:
     target_alpha: np.ndarray  # (H, W) coverage of the target, before occlusion
     visible: float
     illumination: float
+    # The JPEG files the camera stored for ``night`` and ``low2`` (camera processing on; else None):
+    # written as they are, so the stored frames are the camera's own, not a re-encoding of them.
+    night_jpeg: bytes | None = None
+    low2_jpeg: bytes | None = None
 
 
 def initial_size(rng: np.random.Generator, width: int) -> float:
@@ -73,7 +80,8 @@ class SequenceRenderer:
                 break
         else:
             raise RuntimeError(f"NightSynth could not place a visible {category} in sequence {index} (seed {seed})")
-        self.exposure: float | None = None
+        self.exposure: list[float] | None = None  # per frame, set by auto-exposure as frames are rendered
+        self._metered = 0.0
         self.noise_seed = int(rng.integers(2**30))
         self.tone_table = tone_table(self.night_params)
 
@@ -104,6 +112,7 @@ class SequenceRenderer:
                 centre = xy[t] + rng.normal(0, 0.6, 2)
                 if np.linalg.norm(centre - xy[0]) > 1.6 * radius + clear:
                     add_tree(scene, rng, *centre, radius)
+        self.occluded = bool(scene.occluder[..., 3].max() > 0)  # else its (empty) texture need not be warped
         camera_events = CameraEvents(events["zoom"], events["rotate"], events["fast"], events["lag"])
         self.camera = plan_camera(rng, xy, self.size, initial_size(rng, preset.width), self._box_size, camera_events)
         night_rng = np.random.default_rng(self.night_seed)
@@ -117,7 +126,7 @@ class SequenceRenderer:
         w, h = self.size
         if not np.isfinite(box).all() or box[0] < 1 or box[1] < 1 or box[0] + box[2] > w - 1 or box[1] + box[3] > h - 1:
             return False
-        self.exposure, self.tone_table, self.noise_seed = 1.0, tone_table(self.night_params), 0
+        self.exposure, self.tone_table, self.noise_seed = [1.0], tone_table(self.night_params), 0
         return self.render(0).visible > 0.97
 
     def _box_size(self, camera: CameraTrack, t: int) -> float:
@@ -197,9 +206,10 @@ class SequenceRenderer:
         cam, scene = self.camera, self.scene
         hom = cam.ground_homography(t, scene.texels_per_metre)
         # Beyond its edge the town continues mirrored, so high, oblique views see no border.
-        albedo, emit, occ = (
+        textures = (scene.albedo, scene.emit, scene.occluder) if self.occluded else (scene.albedo, scene.emit)
+        albedo, emit, *occluder = (
             cv2.warpPerspective(tex, hom, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT_101)
-            for tex in (scene.albedo, scene.emit, scene.occluder)
+            for tex in textures
         )
         # Lamp irradiance is smooth: warped at half resolution, then upsampled.
         half = np.diag([0.5, 0.5, 1.0]) @ hom
@@ -209,7 +219,6 @@ class SequenceRenderer:
         albedo[:horizon] = 0.0
         lamp[:horizon] = 0.0
         emit[:horizon] = 0.0
-        occ[:horizon] = 0.0
         layers = Layers(albedo=albedo, emit=emit, light=np.zeros_like(albedo))
         agents = [self.target] + self.others
         depth = [float(cam.project(t, np.c_[a.xy[t : t + 1], [[0.0]]])[1][0]) for a in agents]
@@ -227,8 +236,11 @@ class SequenceRenderer:
             elif target_region is not None:
                 over[region] = 1 - (1 - over[region]) * (1 - alpha)
         albedo, emit, local = layers.albedo, layers.emit, layers.light
-        a = occ[..., 3:4]
-        if a.max() > 0:  # trees or a bridge in view: they cover the ground, the lights and the agents
+        occ = occluder[0] if occluder else None
+        if occ is not None:
+            occ[:horizon] = 0.0
+        if occ is not None and occ[..., 3].max() > 0:  # trees or a bridge in view: they cover the ground, the lights and the agents
+            a = occ[..., 3:4]
             keep = 1 - a
             albedo *= keep
             albedo += occ[..., :3] * a
@@ -250,10 +262,18 @@ class SequenceRenderer:
         radiance += emit
         radiance += glow
         radiance[:horizon] += (ambient * 0.3)[None, None, :]
-        if self.exposure is None:
-            self.exposure = auto_exposure(radiance, p)
-        night = process(expose(radiance, self.exposure, p, self.noise_seed + 2 * t, self.tone_table), p.processing)
-        low2 = process(expose(radiance, self.exposure * p.second_exposure, p, self.noise_seed + 2 * t + 1, self.tone_table), p.processing)
+        if self.exposure is None:  # the first frame: auto-exposure settles on it before recording starts
+            self.exposure = [auto_exposure(radiance, p)]
+        elif t == len(self.exposure):  # later frames: the running auto-exposure, metered on the last frame
+            self.exposure.append(next_exposure(self.exposure[-1], self._metered, p))
+        exposure = self.exposure[t]
+        self._metered = metered_luma(radiance, exposure, p, self.tone_table)
+        night = expose(radiance, exposure, p, self.noise_seed + 2 * t, self.tone_table)
+        low2 = expose(radiance, exposure * p.second_exposure, p, self.noise_seed + 2 * t + 1, self.tone_table)
+        night_jpeg = low2_jpeg = None
+        if p.processing is not None:
+            night_jpeg, low2_jpeg = camera_jpeg(night, p.processing), camera_jpeg(low2, p.processing)
+            night, low2 = decode_jpeg(night_jpeg), decode_jpeg(low2_jpeg)
         albedo *= np.float32(DAYLIGHT)
         high = encode_srgb(albedo)
         high[:horizon] = encode_srgb(np.array(SKY_DAY, np.float32))
@@ -263,7 +283,7 @@ class SequenceRenderer:
         light = encode_srgb(sources)
         target_lamp = float(scene.sample(scene.lamp, self.target.xy[t : t + 1])[0] @ LUMA)
         illumination = float(ambient @ LUMA + self.lamp_scale[t] * target_lamp)
-        return Frame(night, low2, high, light, target_alpha, visible, illumination)
+        return Frame(night, low2, high, light, target_alpha, visible, illumination, night_jpeg, low2_jpeg)
 
 
 def _traffic_mix() -> list[float]:
