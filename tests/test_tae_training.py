@@ -161,7 +161,7 @@ def test_train_stage_logs_params_metrics_and_image_grids(tmp_path, toy, monkeypa
     out = tmp_path / "models" / "tae"
     assert (out / "last.ckpt").is_file() and (out / "best.ckpt").is_file()
     saved = json.loads((tmp_path / "metrics" / "train.json").read_text())
-    assert saved["variant"] == "ta_mc" and saved["params"] == 23_528 and saved["epochs"] == 2
+    assert saved["variant"] == "ta_mc" and saved["params"] == 39_096 and saved["epochs"] == 2
     for key in ("loss", "loss_exp", "loss_col", "loss_tv", "loss_loc", "mask_inside", "mask_outside",
                 "objectness_iou", "objectness_bce", "alpha_r", "weight_gamma", "weight_log", "weight_sigmoid",
                 "tag", "noise_amplification", "weight_max_log"):
@@ -238,7 +238,7 @@ def test_resume_after_a_kill_gives_the_uninterrupted_weights(tmp_path, toy):
 
 
 @pytest.mark.parametrize("experiment,variant,params", [
-    ("ablation_baseline", "baseline", 14_951), ("ablation_ta", "ta", 8_895), ("ablation_ta_mc", "ta_mc", 23_528),
+    ("ablation_baseline", "baseline", 14_951), ("ablation_ta", "ta", 24_463), ("ablation_ta_mc", "ta_mc", 39_096),
 ])
 def test_ablation_configs_select_the_variants(tmp_path, toy, experiment, variant, params):
     from tae.stages.train import build_enhancer, variant_name
