@@ -116,7 +116,8 @@ def delta_errors(sequences: list[Sequence], results: Path, trackers: list[str], 
 
     def per_sequence(tracker: str, enhancer: str) -> np.ndarray:
         predictions = read_results(results / tracker / enhancer, gt, protocol, lengths)
-        return np.array([evaluate({n: gt[n]}, {n: predictions[n]}, protocol, n_bootstrap=0).summary(intervals=False)["auc"] for n in gt])
+        result = evaluate(gt, predictions, protocol, n_bootstrap=0)
+        return result.scores()["auc"][result.indices(list(gt))]
 
     out = {}
     for tracker in trackers:

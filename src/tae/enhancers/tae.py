@@ -37,7 +37,9 @@ The two switches give the paper's Table 3 rows: Baseline (both off), +TA (``targ
 
 ``objectness_prior`` (default 0.01) initialises the objectness head's bias to logit(prior), the
 RetinaNet prior init; with PyTorch's default init the head did not learn within the CPU budget.
-``gpp_temperature`` divides the GPP's logits (T > 1 slows the softmax's saturation).
+``gpp_temperature`` divides the GPP's logits (T > 1 slows the softmax's saturation);
+``gpp_max_weight`` (default 0.9) bounds any one curve's fusion weight (``docs/tae.md``: without it
+the loss drives the fusion to a single curve).
 """
 
 from __future__ import annotations
