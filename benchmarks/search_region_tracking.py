@@ -8,7 +8,7 @@ same with the rest of the frame through the region's tone curve (``search_region
 Enhancement milliseconds per frame are printed beside the scores.
 
 Run (after ``tae prepare dataset=synth`` and ``tae train budget=cpu``):
-``OMP_NUM_THREADS=1 PYTHONPATH=src python benchmarks/search_region_tracking.py --weights models/tae/best.ckpt
+``OMP_NUM_THREADS=1 PYTHONPATH=src python benchmarks/search_region_tracking.py --weights models/tae/last.ckpt
 [--index data/prepared/synth/index.json] [--split test] [--crop-size 128] [--trackers kcf csrt mosse]
 [--modes none frame ...]``.
 """

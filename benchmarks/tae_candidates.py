@@ -69,7 +69,7 @@ def measure(overrides: list[str], budget: str, out: Path) -> tuple[dict, Path, P
     result = train.run(cfg)
     row = {"seconds": time.perf_counter() - start, "steps": result["global_step"], "params": result["params"],
            "val": result.get("val", {}), "test": result.get("test", {})}
-    return row, Path(cfg.train.out_dir) / "best.ckpt", train.benchmark_index(cfg)
+    return row, Path(cfg.train.out_dir) / "last.ckpt", train.benchmark_index(cfg)
 
 
 def tracking_auc(weights: Path | None, index: Path, trackers: list[str], split: str = "test") -> dict[str, Any]:

@@ -330,3 +330,14 @@ def test_crop_metrics_on_a_missing_split_fail_before_training(tmp_path, toy):
     with pytest.raises(ConfigError, match="crop_metrics: benchmark toy has no split 'val2'"):
         train.run(_cfg(tmp_path, toy, "train.crop_metrics.split=val2", "train.mlflow.enabled=false"))
     assert not (tmp_path / "models" / "tae" / "last.ckpt").exists()
+
+
+def test_last_checkpoint_is_the_final_epoch_when_the_monitor_stops_improving(tmp_path, toy):
+    # lr 0: val/loss never improves after epoch 0, so only best.ckpt may stay there
+    dm = EnhancerDataModule(load_index(toy), crop={"crop_size": 32}, batch_size=4, frame_stride=1, val_fraction=0.34)
+    module = EnhancerModule(load_enhancer("tae").train(), {"lr": 0.0, "weight_decay": 0.0})
+    fit(module, dm, tmp_path, epochs=3, seed=0, trainer_options={"accelerator": "cpu", "enable_progress_bar": False})
+    last = torch.load(tmp_path / "last.ckpt", weights_only=True)
+    best = torch.load(tmp_path / "best.ckpt", weights_only=True)
+    assert (last["epoch"], last["global_step"]) == (2, 9)
+    assert (best["epoch"], best["global_step"]) == (0, 3)

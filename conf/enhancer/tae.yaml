@@ -1,5 +1,5 @@
 # TAE (paper §2; architecture choices in docs/tae.md). weights: a `tae train` checkpoint,
-# e.g. models/tae/best.ckpt. Table 3 switches: Baseline = target_aware false + multi_curve false,
+# e.g. models/tae/last.ckpt. Table 3 switches: Baseline = target_aware false + multi_curve false,
 # +TA = target_aware only, +TA+MC = both (the full TAE). conf/model/tae.yaml (training) reuses this file.
 _target_: tae.enhancers.load_enhancer
 name: tae

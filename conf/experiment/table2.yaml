@@ -5,15 +5,15 @@
 # The paper's tracker is LPAT ("LAPT"), registered in conf/pipeline/default.yaml: `'pipeline.trackers=[lpat]'
 # trackers.lpat.weights=/w/general_model.pth` runs it with each enhancer in its crops (track.mode=auto).
 enhancers:
-  ruas: {weights: "${paths.models}/ruas/best.ckpt", options_from_checkpoint: true}
-  pairlie: {weights: "${paths.models}/pairlie/best.ckpt", options_from_checkpoint: true}
-  sci: {weights: "${paths.models}/sci/best.ckpt", options_from_checkpoint: true}
-  ldenhancer: {weights: "${paths.models}/ldenhancer/best.ckpt", options_from_checkpoint: true}
-  sct: {weights: "${paths.models}/sct/best.ckpt", options_from_checkpoint: true}
-  darklighter: {weights: "${paths.models}/darklighter/best.ckpt", options_from_checkpoint: true}
-  highlightnet: {weights: "${paths.models}/highlightnet/best.ckpt", options_from_checkpoint: true}
-  hvi_cidnet: {weights: "${paths.models}/hvi_cidnet/best.ckpt", options_from_checkpoint: true}
-  darkir: {weights: "${paths.models}/darkir/best.ckpt", options_from_checkpoint: true}
+  ruas: {weights: "${paths.models}/ruas/last.ckpt", options_from_checkpoint: true}
+  pairlie: {weights: "${paths.models}/pairlie/last.ckpt", options_from_checkpoint: true}
+  sci: {weights: "${paths.models}/sci/last.ckpt", options_from_checkpoint: true}
+  ldenhancer: {weights: "${paths.models}/ldenhancer/last.ckpt", options_from_checkpoint: true}
+  sct: {weights: "${paths.models}/sct/last.ckpt", options_from_checkpoint: true}
+  darklighter: {weights: "${paths.models}/darklighter/last.ckpt", options_from_checkpoint: true}
+  highlightnet: {weights: "${paths.models}/highlightnet/last.ckpt", options_from_checkpoint: true}
+  hvi_cidnet: {weights: "${paths.models}/hvi_cidnet/last.ckpt", options_from_checkpoint: true}
+  darkir: {weights: "${paths.models}/darkir/last.ckpt", options_from_checkpoint: true}
 
 pipeline:
   trained_enhancers: [ruas, pairlie, sci, ldenhancer, sct, darklighter, highlightnet, hvi_cidnet, darkir]

@@ -9,8 +9,8 @@ models:
   tae_baseline: {target_aware: false, multi_curve: false}
   tae_ta: {target_aware: true, multi_curve: false}
 enhancers:
-  tae_baseline: {_target_: tae.enhancers.load_enhancer, name: tae, weights: "${paths.models}/tae_baseline/best.ckpt", options_from_checkpoint: true}
-  tae_ta: {_target_: tae.enhancers.load_enhancer, name: tae, weights: "${paths.models}/tae_ta/best.ckpt", options_from_checkpoint: true}
+  tae_baseline: {_target_: tae.enhancers.load_enhancer, name: tae, weights: "${paths.models}/tae_baseline/last.ckpt", options_from_checkpoint: true}
+  tae_ta: {_target_: tae.enhancers.load_enhancer, name: tae, weights: "${paths.models}/tae_ta/last.ckpt", options_from_checkpoint: true}
 
 pipeline:
   models: [tae_baseline, tae_ta, tae]

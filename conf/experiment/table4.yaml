@@ -15,11 +15,11 @@ models:
   tae_lloc1_5: {lambda_loc: 1.5}
   tae_lloc2_0: {lambda_loc: 2.0}
 enhancers:
-  tae_lloc0_0: {_target_: tae.enhancers.load_enhancer, name: tae, weights: "${paths.models}/tae_lloc0_0/best.ckpt", options_from_checkpoint: true}
-  tae_lloc0_5: {_target_: tae.enhancers.load_enhancer, name: tae, weights: "${paths.models}/tae_lloc0_5/best.ckpt", options_from_checkpoint: true}
-  tae_lloc1_0: {_target_: tae.enhancers.load_enhancer, name: tae, weights: "${paths.models}/tae_lloc1_0/best.ckpt", options_from_checkpoint: true}
-  tae_lloc1_5: {_target_: tae.enhancers.load_enhancer, name: tae, weights: "${paths.models}/tae_lloc1_5/best.ckpt", options_from_checkpoint: true}
-  tae_lloc2_0: {_target_: tae.enhancers.load_enhancer, name: tae, weights: "${paths.models}/tae_lloc2_0/best.ckpt", options_from_checkpoint: true}
+  tae_lloc0_0: {_target_: tae.enhancers.load_enhancer, name: tae, weights: "${paths.models}/tae_lloc0_0/last.ckpt", options_from_checkpoint: true}
+  tae_lloc0_5: {_target_: tae.enhancers.load_enhancer, name: tae, weights: "${paths.models}/tae_lloc0_5/last.ckpt", options_from_checkpoint: true}
+  tae_lloc1_0: {_target_: tae.enhancers.load_enhancer, name: tae, weights: "${paths.models}/tae_lloc1_0/last.ckpt", options_from_checkpoint: true}
+  tae_lloc1_5: {_target_: tae.enhancers.load_enhancer, name: tae, weights: "${paths.models}/tae_lloc1_5/last.ckpt", options_from_checkpoint: true}
+  tae_lloc2_0: {_target_: tae.enhancers.load_enhancer, name: tae, weights: "${paths.models}/tae_lloc2_0/last.ckpt", options_from_checkpoint: true}
 
 pipeline:
   models: [tae_lloc0_0, tae_lloc0_5, tae_lloc1_0, tae_lloc1_5, tae_lloc2_0]

@@ -1,5 +1,5 @@
 # `tae export`: the trained TAE to ONNX (one graph per input size; batch axis optionally dynamic).
-checkpoint: ${train.out_dir}/best.ckpt  # the trained TAE (model options from ${model})
+checkpoint: ${train.out_dir}/last.ckpt  # the trained TAE (model options from ${model})
 output: ${train.out_dir}/tae.onnx  # the ONNX file written
 height: 288                # input height of the graph (pixels)
 width: 288                 # input width of the graph (pixels)

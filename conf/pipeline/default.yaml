@@ -55,12 +55,12 @@ models:
 # Trained enhancers load the checkpoints the pipeline trains, with the options they were trained with.
 enhancers:
   zero_dce_pp:
-    weights: ${paths.models}/zero_dce_pp/best.ckpt
+    weights: ${paths.models}/zero_dce_pp/last.ckpt
     options_from_checkpoint: true
   tae:
     _target_: tae.enhancers.load_enhancer
     name: tae
-    weights: ${paths.models}/tae/best.ckpt
+    weights: ${paths.models}/tae/last.ckpt
     options_from_checkpoint: true
 
 pipeline:

@@ -132,7 +132,7 @@ train_enhancer:
     grad_clip: null
     scheduler: null
 export:
-  checkpoint: models/tae/best.ckpt
+  checkpoint: models/tae/last.ckpt
   output: models/tae/tae.onnx
   height: 288
   width: 288
@@ -345,7 +345,7 @@ enhancers:
   zero_dce_pp:
     _target_: tae.enhancers.load_enhancer
     name: zero_dce_pp
-    weights: models/zero_dce_pp/best.ckpt
+    weights: models/zero_dce_pp/last.ckpt
     scale_factor: 12
     train_scale_factor: 1
     options_from_checkpoint: true
@@ -419,7 +419,7 @@ enhancers:
   tae:
     _target_: tae.enhancers.load_enhancer
     name: tae
-    weights: models/tae/best.ckpt
+    weights: models/tae/last.ckpt
     options_from_checkpoint: true
 trackers:
   kcf:

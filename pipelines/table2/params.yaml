@@ -132,7 +132,7 @@ train_enhancer:
     grad_clip: null
     scheduler: null
 export:
-  checkpoint: models/tae/best.ckpt
+  checkpoint: models/tae/last.ckpt
   output: models/tae/tae.onnx
   height: 288
   width: 288
@@ -358,48 +358,48 @@ enhancers:
   zero_dce_pp:
     _target_: tae.enhancers.load_enhancer
     name: zero_dce_pp
-    weights: models/zero_dce_pp/best.ckpt
+    weights: models/zero_dce_pp/last.ckpt
     scale_factor: 12
     train_scale_factor: 1
     options_from_checkpoint: true
   ruas:
     _target_: tae.enhancers.load_enhancer
     name: ruas
-    weights: models/ruas/best.ckpt
+    weights: models/ruas/last.ckpt
     variant: lol
     ycbcr_quirk: true
     options_from_checkpoint: true
   pairlie:
     _target_: tae.enhancers.load_enhancer
     name: pairlie
-    weights: models/pairlie/best.ckpt
+    weights: models/pairlie/last.ckpt
     exponent: 0.2
     options_from_checkpoint: true
   sci:
     _target_: tae.enhancers.load_enhancer
     name: sci
-    weights: models/sci/best.ckpt
+    weights: models/sci/last.ckpt
     stages: 3
     ycbcr_quirk: true
     options_from_checkpoint: true
   ldenhancer:
     _target_: tae.enhancers.load_enhancer
     name: ldenhancer
-    weights: models/ldenhancer/best.ckpt
+    weights: models/ldenhancer/last.ckpt
     pad_multiple: 16
     seed: 0
     options_from_checkpoint: true
   sct:
     _target_: tae.enhancers.load_enhancer
     name: sct
-    weights: models/sct/best.ckpt
+    weights: models/sct/last.ckpt
     perceptual_weights: null
     perceptual_seed: 0
     options_from_checkpoint: true
   darklighter:
     _target_: tae.enhancers.load_enhancer
     name: darklighter
-    weights: models/darklighter/best.ckpt
+    weights: models/darklighter/last.ckpt
     perceptual: structure
     vgg16_weights: null
     structure_weight: 1.0
@@ -408,14 +408,14 @@ enhancers:
   highlightnet:
     _target_: tae.enhancers.load_enhancer
     name: highlightnet
-    weights: models/highlightnet/best.ckpt
+    weights: models/highlightnet/last.ckpt
     fix_global_grad: false
     seed: 0
     options_from_checkpoint: true
   hvi_cidnet:
     _target_: tae.enhancers.load_enhancer
     name: hvi_cidnet
-    weights: models/hvi_cidnet/best.ckpt
+    weights: models/hvi_cidnet/last.ckpt
     gated: false
     alpha_s: 1.3
     gated2: true
@@ -430,7 +430,7 @@ enhancers:
   darkir:
     _target_: tae.enhancers.load_enhancer
     name: darkir
-    weights: models/darkir/best.ckpt
+    weights: models/darkir/last.ckpt
     width: 32
     resize_large: false
     perceptual_weights: null
@@ -441,7 +441,7 @@ enhancers:
   tae:
     _target_: tae.enhancers.load_enhancer
     name: tae
-    weights: models/tae/best.ckpt
+    weights: models/tae/last.ckpt
     options_from_checkpoint: true
 trackers:
   kcf:

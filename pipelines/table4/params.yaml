@@ -132,7 +132,7 @@ train_enhancer:
     grad_clip: null
     scheduler: null
 export:
-  checkpoint: models/tae/best.ckpt
+  checkpoint: models/tae/last.ckpt
   output: models/tae/tae.onnx
   height: 288
   width: 288
@@ -358,7 +358,7 @@ enhancers:
   zero_dce_pp:
     _target_: tae.enhancers.load_enhancer
     name: zero_dce_pp
-    weights: models/zero_dce_pp/best.ckpt
+    weights: models/zero_dce_pp/last.ckpt
     scale_factor: 12
     train_scale_factor: 1
     options_from_checkpoint: true
@@ -432,32 +432,32 @@ enhancers:
   tae:
     _target_: tae.enhancers.load_enhancer
     name: tae
-    weights: models/tae/best.ckpt
+    weights: models/tae/last.ckpt
     options_from_checkpoint: true
   tae_lloc0_0:
     _target_: tae.enhancers.load_enhancer
     name: tae
-    weights: models/tae_lloc0_0/best.ckpt
+    weights: models/tae_lloc0_0/last.ckpt
     options_from_checkpoint: true
   tae_lloc0_5:
     _target_: tae.enhancers.load_enhancer
     name: tae
-    weights: models/tae_lloc0_5/best.ckpt
+    weights: models/tae_lloc0_5/last.ckpt
     options_from_checkpoint: true
   tae_lloc1_0:
     _target_: tae.enhancers.load_enhancer
     name: tae
-    weights: models/tae_lloc1_0/best.ckpt
+    weights: models/tae_lloc1_0/last.ckpt
     options_from_checkpoint: true
   tae_lloc1_5:
     _target_: tae.enhancers.load_enhancer
     name: tae
-    weights: models/tae_lloc1_5/best.ckpt
+    weights: models/tae_lloc1_5/last.ckpt
     options_from_checkpoint: true
   tae_lloc2_0:
     _target_: tae.enhancers.load_enhancer
     name: tae
-    weights: models/tae_lloc2_0/best.ckpt
+    weights: models/tae_lloc2_0/last.ckpt
     options_from_checkpoint: true
 trackers:
   kcf:

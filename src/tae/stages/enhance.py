@@ -23,9 +23,9 @@ from tae.stages.config import stage_main
 CONFIG_GROUPS = ("enhance", "enhancer", "dataset", "budget", "experiment", "launcher")
 EXAMPLES = (
     "tae enhance enhancer=gamma  # the test split of the prepared NightSynth",
-    "tae enhance enhancer=tae enhancer.weights=models/tae/best.ckpt enhance.device=cuda",
+    "tae enhance enhancer=tae enhancer.weights=models/tae/last.ckpt enhance.device=cuda",
     "tae enhance -m enhancer=gamma,clahe,he enhance.n_jobs=2",
-    "tae enhance enhancer=tae enhancer.weights=models/tae/best.ckpt enhance.runtime=auto  # ONNX Runtime where faster",
+    "tae enhance enhancer=tae enhancer.weights=models/tae/last.ckpt enhance.runtime=auto  # ONNX Runtime where faster",
     "tae enhance --params params.yaml dataset=synth enhancer=tae enhance.label=tae  # as in dvc.yaml",
 )
 

@@ -8,8 +8,8 @@ from tae.stages.train import build_enhancer
 
 CONFIG_GROUPS = ("export", "model", "experiment")
 EXAMPLES = (
-    "tae export  # models/tae/best.ckpt -> models/tae/tae.onnx",
-    "tae export export.checkpoint=models/tae_ta/best.ckpt export.output=models/tae_ta/tae.onnx",
+    "tae export  # models/tae/last.ckpt -> models/tae/tae.onnx",
+    "tae export export.checkpoint=models/tae_ta/last.ckpt export.output=models/tae_ta/tae.onnx",
     "tae export export.height=720 export.width=1280 export.check=false",
 )
 

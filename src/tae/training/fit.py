@@ -1,6 +1,6 @@
 """``fit``: train an enhancer with Lightning, MLflow logging, fixed-path checkpoints and resume.
 
-Outputs under ``out_dir``: ``last.ckpt`` (end of every epoch), ``best.ckpt`` (lowest monitored
+Outputs under ``out_dir``: ``last.ckpt`` (end of the latest epoch; the final model), ``best.ckpt`` (lowest monitored
 loss), both written atomically beside their final name (``tae.training.checkpoints``),
 ``mlflow_run_id`` (so a resumed run logs into the same MLflow run). ``resume=True``
 continues from ``last.ckpt``: the interrupted epoch is replayed from its start with the weights,
@@ -135,10 +135,16 @@ def fit(
     has_val = datamodule.val_set is not None
     monitor = "val/loss" if has_val else "train/loss"
     checkpoint = ModelCheckpoint(
-        dirpath=out_dir, filename="best", monitor=monitor, mode="min", save_top_k=1, save_last=True,
+        dirpath=out_dir, filename="best", monitor=monitor, mode="min", save_top_k=1,
         enable_version_counter=False, auto_insert_metric_name=False,
     )
-    all_callbacks: list[L.Callback] = [checkpoint, *callbacks]
+    # its own callback: Lightning's save_last rewrites last.ckpt only in epochs that improve the
+    # monitor, which would leave resume and the pipeline on an early epoch once val/loss rises
+    latest = ModelCheckpoint(
+        dirpath=out_dir, filename="last", monitor=None, save_top_k=1, every_n_epochs=1,
+        enable_version_counter=False, auto_insert_metric_name=False,
+    )
+    all_callbacks: list[L.Callback] = [checkpoint, latest, *callbacks]
     loggers = []
     if mlflow is not None and mlflow.uri:
         logger = _logger(mlflow, out_dir, resume)
