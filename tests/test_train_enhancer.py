@@ -114,6 +114,15 @@ def test_recipe_fills_what_the_config_leaves_null_and_overrides_win(tmp_path, sy
     assert ruas.epochs is None and ruas.steps == 800 and ruas.optim.submodules.denoise_net.every == 50
 
 
+def test_tae_train_lr_scales_reach_a_baseline_only_without_its_recipe(tmp_path, synth):
+    from tae.stages.train_enhancer import effective_train
+
+    scaled = "+train.optim.lr_scales.conv1=30"
+    assert not effective_train(_cfg(tmp_path, synth, "zero_dce_pp", 32, scaled)).optim.get("lr_scales")
+    t = effective_train(_cfg(tmp_path, synth, "zero_dce_pp", 32, scaled, "train_enhancer.use_recipe=false"))
+    assert t.optim.lr_scales.conv1 == 30
+
+
 def test_recipes_map_to_schedules_and_full_frame_sampling():
     assert recipe_settings(load_enhancer("zero_dce_pp"))["data"] == {"crop_size": 512, "sample_mode": "full_frame"}
     assert recipe_settings(load_enhancer("darklighter"))["data"]["sample_mode"] == "full_frame"

@@ -19,6 +19,7 @@ mask_stride: 2       # f_CNN's first conv strided, logits upsampled (1/4 of the 
 mask_floor: 0.0      # M = floor + (1 - floor)·M: with mask_weighted, the background gets `floor` of the fused enhancement
 objectness_pool: 4   # highlightnet: the objectness head's context branch works at 1/4 resolution
 objectness_width: 32
+objectness_dilations: [1, 2, 4]  # highlightnet: the context branch's 3x3 convs (receptive field (1 + 2·Σ) x pool px = 60)
 objectness_norm: true  # highlightnet: one-group GroupNorm after each conv of the objectness head's context branch
 objectness_rgb: true   # highlightnet: the objectness head reads cat(I, F) (the trunk itself sees only the grey image)
 alpha_range: [0.05, 0.95]

@@ -130,6 +130,7 @@ class TAE(Enhancer):
         gpp_max_weight: float | None = 0.9,
         objectness_pool: int = 4,
         objectness_width: int = 32,
+        objectness_dilations: Sequence[int] = (1, 2, 4),
         objectness_rgb: bool = True,
         objectness_norm: bool = True,
         features_init: str = "kaiming",
@@ -170,7 +171,7 @@ class TAE(Enhancer):
                 if self.target_aware:
                     self.objectness = ContextObjectnessHead(
                         self.features.out_channels + 3 * int(objectness_rgb), objectness_width, objectness_pool,
-                        objectness_prior, objectness_norm,
+                        objectness_prior, objectness_norm, objectness_dilations,
                     )
             else:
                 self.features = FeatureExtractor(enc_channels, decoder_channels, feat_channels)

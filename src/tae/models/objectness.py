@@ -10,6 +10,7 @@ valid box are masked out of both terms.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import torch
 import torch.nn.functional as F
@@ -38,28 +39,27 @@ class ObjectnessHead(nn.Module):
 class ContextObjectnessHead(nn.Module):
     """Objectness over a wide context for shallow full-resolution features (HighlightNet's 15 px).
 
-    F is area-pooled by ``pool``; three 3x3 convs with dilations 1, 2, 4 (ReLU) and a 1x1 conv
-    give a logit at 1/``pool`` resolution (receptive field 15 cells = 15·``pool`` px), bilinearly
-    upsampled and added to a full-resolution 1x1 logit of F (sharp edges). ``prior`` as in
+    F is area-pooled by ``pool``; one 3x3 conv per entry of ``dilations`` (default 1, 2, 4; ReLU)
+    and a 1x1 conv give a logit at 1/``pool`` resolution (receptive field 1 + 2·Σ dilations cells,
+    15·``pool`` px by default), bilinearly upsampled and added to a full-resolution 1x1 logit of F
+    (sharp edges). ``prior`` as in
     ``ObjectnessHead`` (it sets the coarse logit's bias). ``normalise`` adds a one-group GroupNorm
     after each context conv. Input sides must be multiples of ``pool``.
     """
 
     def __init__(self, channels: int, width: int = 16, pool: int = 4, prior: float | None = None,
-                 normalise: bool = False) -> None:
+                 normalise: bool = False, dilations: Sequence[int] = (1, 2, 4)) -> None:
         super().__init__()
         self.pool = int(pool)
-
-        def norm() -> nn.Module:
+        if not dilations or any(int(d) < 1 for d in dilations):
+            raise ValueError(f"objectness dilations: expected one or more integers >= 1, got {list(dilations)}")
+        layers: list[nn.Module] = []
+        for k, d in enumerate(int(d) for d in dilations):
+            layers.append(nn.Conv2d(channels if k == 0 else width, width, 3, 1, d, dilation=d))
             # per-image (batch-independent) normalisation: the same statistics for a batch and one crop
-            return nn.GroupNorm(1, width) if normalise else nn.Identity()
-
-        self.context = nn.Sequential(
-            nn.Conv2d(channels, width, 3, 1, 1), norm(), nn.ReLU(inplace=True),
-            nn.Conv2d(width, width, 3, 1, 2, dilation=2), norm(), nn.ReLU(inplace=True),
-            nn.Conv2d(width, width, 3, 1, 4, dilation=4), norm(), nn.ReLU(inplace=True),
-            nn.Conv2d(width, 1, 1),
-        )
+            layers.append(nn.GroupNorm(1, width) if normalise else nn.Identity())
+            layers.append(nn.ReLU(inplace=True))
+        self.context = nn.Sequential(*layers, nn.Conv2d(width, 1, 1))
         self.local = nn.Conv2d(channels, 1, 1)
         nn.init.zeros_(self.local.weight)
         nn.init.zeros_(self.local.bias)

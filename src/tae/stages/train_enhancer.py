@@ -42,6 +42,9 @@ def effective_train(cfg: DictConfig) -> DictConfig:
     overrides = non_null(OmegaConf.to_container(tecfg, resolve=True))
     chosen = {k: overrides[k] for k in SETTING_KEYS if k in overrides}
     base = OmegaConf.to_container(cfg.train, resolve=True)
+    if "optim" in recipe:
+        # `tae train`'s per-parameter factors name TAE's parameters; a published optimiser has none
+        base["optim"].pop("lr_scales", None)
     tcfg = OmegaConf.merge({"steps": None}, base, recipe, chosen)  # a plain (non-struct) copy
     run_name = overrides.get("run_name") or name
     tcfg.run_name = run_name
