@@ -173,3 +173,20 @@ def test_gpp_max_weight_bounds_every_curve(max_weight):
     for bad in (1.0 / 3.0, 1.0):
         with pytest.raises(ValueError, match="max_weight"):
             GlobalParameterPredictor(max_weight=bad)
+
+
+@pytest.mark.parametrize("dilations,reach", [((1, 2, 4), 7), ((1, 2, 4, 8), 15)])
+def test_objectness_context_reaches_as_far_as_its_dilations(dilations, reach):
+    from tae.models.objectness import ContextObjectnessHead
+
+    torch.manual_seed(0)
+    head = ContextObjectnessHead(3, width=8, pool=1, dilations=dilations).eval()
+    x = torch.zeros(1, 3, 41, 41)
+    bumped = x.clone()
+    bumped[0, :, 20, 20] = 1.0
+    with torch.no_grad():
+        changed = (head(bumped) - head(x)).abs()[0, 0, 20] > 0
+    assert changed[20 - reach] and changed[20 + reach]
+    assert not changed[: 20 - reach].any() and not changed[20 + reach + 1:].any()
+    with pytest.raises(ValueError, match="dilations"):
+        ContextObjectnessHead(3, dilations=(1, 0))
