@@ -44,6 +44,9 @@ SETTINGS = {
     "hl_alpha_at_lr": ["train.optim.lr_scales.alpha.logit=1"],
     "hl_width16": ["model.objectness_width=16"],
     "hl_official_init": OFFICIAL,
+    # what does not raise the objectness IoU: twice the steps, a context branch that sees the whole crop
+    "hl_768_steps": ["train.epochs=32"],
+    "hl_context_124px": ["model.objectness_dilations=[1,2,4,8]"],
     # the paper's forms of Eq. 4 and 8
     "hl_gated": ["model.fusion=weighted_sum"],
     "hl_literal": ["model.mask_gating=none", "model.fusion=weighted_sum"],
