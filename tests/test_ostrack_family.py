@@ -202,6 +202,8 @@ def test_sample_target_pads_with_zeros_and_reports_its_geometry():
     crop, factor, (x1, y1, side) = sample_target(frame, [0.0, 0.0, 10.0, 10.0], 4.0, 64)
     assert crop.shape == (64, 64, 3) and side == 40 and factor == 64 / 40 and (x1, y1) == (-15, -15)
     assert crop[0, 0].tolist() == [0, 0, 0] and crop[40, 40].tolist() == [200, 200, 200]
+    off = sample_target(frame, [0.0, -3.0, 2.0, 2.0], 2.0, 32)  # the crop lies wholly above the frame
+    assert off[0].shape == (32, 32, 3) and not off[0].any() and off[2] == (-1, -4, 4)
     with pytest.raises(ValueError, match="too small"):
         sample_target(frame, [5.0, 5.0, 0.0, 0.0], 2.0, 64)
 

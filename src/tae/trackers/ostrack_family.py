@@ -235,7 +235,12 @@ def sample_target(frame: np.ndarray, box: list[float], factor: float, output_sz:
     x2_pad = max(x2 - frame.shape[1] + 1, 0)
     y2_pad = max(y2 - frame.shape[0] + 1, 0)
     inside = frame[y1 + y1_pad:y2 - y2_pad, x1 + x1_pad:x2 - x2_pad, :]
-    padded = cv2.copyMakeBorder(inside, y1_pad, y2_pad, x1_pad, x2_pad, cv2.BORDER_CONSTANT)
+    if inside.size == 0:
+        # the crop misses the frame (a box off its edge): all padding, where the official code's
+        # copyMakeBorder raises on the empty slice
+        padded = np.zeros((crop_sz, crop_sz, frame.shape[2]), frame.dtype)
+    else:
+        padded = cv2.copyMakeBorder(inside, y1_pad, y2_pad, x1_pad, x2_pad, cv2.BORDER_CONSTANT)
     crop = cv2.resize(padded, (output_sz, output_sz))
     return crop, output_sz / crop_sz, (x1, y1, crop_sz)
 
