@@ -40,6 +40,10 @@ model:
   mask_floor: 0.0
   objectness_pool: 4
   objectness_width: 32
+  objectness_dilations:
+  - 1
+  - 2
+  - 4
   objectness_norm: true
   objectness_rgb: true
   alpha_range:
@@ -552,6 +556,10 @@ models:
     mask_floor: 0.0
     objectness_pool: 4
     objectness_width: 32
+    objectness_dilations:
+    - 1
+    - 2
+    - 4
     objectness_norm: true
     objectness_rgb: true
     alpha_range:

@@ -40,6 +40,10 @@ model:
   mask_floor: 0.0
   objectness_pool: 4
   objectness_width: 32
+  objectness_dilations:
+  - 1
+  - 2
+  - 4
   objectness_norm: true
   objectness_rgb: true
   alpha_range:
@@ -571,6 +575,10 @@ models:
     mask_floor: 0.0
     objectness_pool: 4
     objectness_width: 32
+    objectness_dilations:
+    - 1
+    - 2
+    - 4
     objectness_norm: true
     objectness_rgb: true
     alpha_range:
@@ -618,6 +626,10 @@ models:
     mask_floor: 0.0
     objectness_pool: 4
     objectness_width: 32
+    objectness_dilations:
+    - 1
+    - 2
+    - 4
     objectness_norm: true
     objectness_rgb: true
     alpha_range:
@@ -665,6 +677,10 @@ models:
     mask_floor: 0.0
     objectness_pool: 4
     objectness_width: 32
+    objectness_dilations:
+    - 1
+    - 2
+    - 4
     objectness_norm: true
     objectness_rgb: true
     alpha_range:

@@ -40,6 +40,10 @@ model:
   mask_floor: 0.0
   objectness_pool: 4
   objectness_width: 32
+  objectness_dilations:
+  - 1
+  - 2
+  - 4
   objectness_norm: true
   objectness_rgb: true
   alpha_range:
@@ -590,6 +594,10 @@ models:
     mask_floor: 0.0
     objectness_pool: 4
     objectness_width: 32
+    objectness_dilations:
+    - 1
+    - 2
+    - 4
     objectness_norm: true
     objectness_rgb: true
     alpha_range:
@@ -637,6 +645,10 @@ models:
     mask_floor: 0.0
     objectness_pool: 4
     objectness_width: 32
+    objectness_dilations:
+    - 1
+    - 2
+    - 4
     objectness_norm: true
     objectness_rgb: true
     alpha_range:
@@ -684,6 +696,10 @@ models:
     mask_floor: 0.0
     objectness_pool: 4
     objectness_width: 32
+    objectness_dilations:
+    - 1
+    - 2
+    - 4
     objectness_norm: true
     objectness_rgb: true
     alpha_range:
@@ -731,6 +747,10 @@ models:
     mask_floor: 0.0
     objectness_pool: 4
     objectness_width: 32
+    objectness_dilations:
+    - 1
+    - 2
+    - 4
     objectness_norm: true
     objectness_rgb: true
     alpha_range:
@@ -778,6 +798,10 @@ models:
     mask_floor: 0.0
     objectness_pool: 4
     objectness_width: 32
+    objectness_dilations:
+    - 1
+    - 2
+    - 4
     objectness_norm: true
     objectness_rgb: true
     alpha_range:
@@ -825,6 +849,10 @@ models:
     mask_floor: 0.0
     objectness_pool: 4
     objectness_width: 32
+    objectness_dilations:
+    - 1
+    - 2
+    - 4
     objectness_norm: true
     objectness_rgb: true
     alpha_range:
