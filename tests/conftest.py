@@ -1,4 +1,5 @@
-"""Shared test fixtures: the `../shared` folder (skips cleanly where it is absent)."""
+"""Shared test fixtures: the `../shared` folder (skips cleanly where it is absent); the hypothesis
+profiles (``deterministic`` by default, ``HYPOTHESIS_PROFILE=explore`` for a fresh random search)."""
 
 from __future__ import annotations
 
@@ -6,6 +7,12 @@ import os
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# the default suite draws the same examples every run; `explore` searches anew (and finds new edge cases)
+settings.register_profile("deterministic", derandomize=True)
+settings.register_profile("explore", derandomize=False, max_examples=500)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "deterministic"))
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("TAE_SHARED_DIR", REPO_ROOT.parent / "shared"))
