@@ -190,3 +190,14 @@ def test_objectness_context_reaches_as_far_as_its_dilations(dilations, reach):
     assert not changed[: 20 - reach].any() and not changed[20 + reach + 1:].any()
     with pytest.raises(ValueError, match="dilations"):
         ContextObjectnessHead(3, dilations=(1, 0))
+
+
+@pytest.mark.parametrize("shape", [(1, 3, 256, 256), (4, 3, 37, 53), (2, 3, 360, 640)])
+def test_fused_curves_give_the_same_bits_with_and_without_a_gradient(shape):
+    g = torch.Generator().manual_seed(0)
+    curves = [torch.rand(*shape, generator=g) for _ in range(3)]
+    weights = torch.softmax(torch.randn(shape[0], 3, 3, generator=g), dim=-1)
+    with torch.no_grad():
+        fast = fuse_curves(curves, weights)
+    recorded = fuse_curves(curves, weights.clone().requires_grad_(True))
+    assert recorded.requires_grad and torch.equal(fast, recorded.detach())
