@@ -2,7 +2,7 @@
 
 Used by the ``enhance`` and ``track`` stages. Items run in a ``spawn`` process pool (no fork: torch and OpenMP thread pools do not survive a fork
 safely). Each worker limits torch and OpenCV to ``threads`` threads (default :func:`worker_threads`:
-never more than one thread where more could lose to one) and makes OpenMP wait passively, so
+the CPU share, 1 where torch already spins) and makes OpenMP wait passively, so
 ``n_jobs × threads`` does not oversubscribe the machine. An exception in one item is captured with its traceback
 and the others go on; a worker that dies (killed, segfault) fails only the item that killed it
 (see ``run_jobs``). ``isolate=False`` with ``n_jobs=1`` runs in this process instead.
@@ -89,9 +89,11 @@ def worker_threads(n_jobs: int, requested: int | None = None, in_process: bool =
     """Intra-op threads for each of ``n_jobs`` workers: ``requested`` when given, else the workers'
     share of the CPUs (:func:`usable_cpus` // ``n_jobs``, at least 1), waiting passively.
 
-    Passive waiting is what makes more than one thread safe: with it, 2 threads beside a busy
-    process on 2 cores took TAE's 256² crop in 0.4-0.75x the time of 1 thread (medians; fair CPU
-    shares per thread), spinning waits in 3-10x (``benchmarks/tae_speed.py``). So the share drops to 1
+    Passive waiting removes the collapse of spinning threads: beside a busy process on 2 cores,
+    2 passive threads took TAE's 256² crop in 0.4-0.75x the time of 1 thread at load 8-13, spinning
+    ones in 3-10x (``benchmarks/tae_speed.py``). It does not always beat 1 thread: at 256² on an idle
+    machine, and beside one busy loop at load ~2, 2 passive threads took 1.3-1.5x the time of 1
+    (short layers pay a sleeping thread's wake-up; ``docs/tae.md``, Speed). So the share drops to 1
     where the waiting cannot be passive: work run in this process (``in_process``) after torch was
     loaded with spinning waits (:func:`passive_waiting`). ``n_jobs`` workers never hold more
     threads than there are CPUs.

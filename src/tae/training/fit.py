@@ -1,7 +1,8 @@
 """``fit``: train an enhancer with Lightning, MLflow logging, fixed-path checkpoints and resume.
 
-Outputs under ``out_dir``: ``last.ckpt`` (end of the latest epoch; the final model), ``best.ckpt`` (lowest monitored
-loss), both written atomically beside their final name (``tae.training.checkpoints``),
+Outputs under ``out_dir``: ``last.ckpt`` (end of the latest epoch; the final model),
+``best.ckpt`` (lowest monitored loss), both written atomically beside their final name
+(``tae.training.checkpoints``),
 ``mlflow_run_id`` (so a resumed run logs into the same MLflow run). ``resume=True``
 continues from ``last.ckpt``: the interrupted epoch is replayed from its start with the weights,
 optimiser state and data order it had (samples depend only on seed, epoch and index), so the
