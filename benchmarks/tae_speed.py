@@ -119,33 +119,37 @@ SETTINGS = {  # label: (runtime, threads or "rule", wait policy, processes at on
     "torch, 1 thread": ("torch", 1, "passive", 1),
     "torch, 2 threads, spinning": ("torch", 2, "active", 1),
     "torch, rule (n_jobs=1)": ("torch", "rule", "passive", 1),
+    "torch, rule + tuning (n_jobs=1)": ("torch", "tuned", "passive", 1),
     "onnxruntime, 1 thread": ("onnxruntime", 1, "passive", 1),
     "onnxruntime, 2 threads, spinning": ("onnxruntime", 2, "active", 1),
     "onnxruntime, rule (n_jobs=1)": ("onnxruntime", "rule", "passive", 1),
+    "onnxruntime, rule + tuning (n_jobs=1)": ("onnxruntime", "tuned", "passive", 1),
     "torch, n_jobs=2 x 2 threads, passive": ("torch", 2, "passive", 2),
     "torch, n_jobs=2 x rule": ("torch", "rule", "passive", 2),
     "onnxruntime, n_jobs=2 x rule": ("onnxruntime", "rule", "passive", 2),
 }
 
 
-def runtime_model(name: str, runtime: str, cache: Path) -> EnhancerRuntime:
+def runtime_model(name: str, runtime: str, cache: Path, tune_threads: bool = False) -> EnhancerRuntime:
     """The seeded model ``name`` behind ``runtime`` (same seed, same weights: one cached graph per size)."""
     torch.manual_seed(0)
-    return EnhancerRuntime(load_enhancer(name).eval(), runtime, cache)  # type: ignore[arg-type]
+    return EnhancerRuntime(load_enhancer(name).eval(), runtime, cache, tune_threads=tune_threads)  # type: ignore[arg-type]
 
 
-def child(runtime: str, threads: int, repeats: int, cache: Path, spinning: bool) -> None:
-    """One setting in this fresh process: median ms per model and size, as JSON on stdout."""
+def child(runtime: str, threads: int, repeats: int, cache: Path, spinning: bool, tune: bool) -> None:
+    """One setting in this fresh process: the median and the mean ms per pass of ``repeats``
+    passes per model and size, as JSON on stdout (a tuned setting's mean pays for its probes of
+    the slower thread count)."""
     torch.set_num_threads(threads)
-    out = {}
+    out, mean, used = {}, {}, {}
     with torch.inference_mode():
         for name in RUNTIME_MODELS:
-            model = runtime_model(name, runtime, cache)
+            model = runtime_model(name, runtime, cache, tune)
             if model.onnx is not None:
                 model.onnx.spinning = spinning
             for size, (h, w) in SIZES.items():
                 x = torch.rand(1, 3, h, w, generator=torch.Generator().manual_seed(0)) * 0.3
-                model(x)  # first pass: the parity check against PyTorch (onnxruntime)
+                model(x)  # first pass: the parity check against PyTorch (onnxruntime), the tuning's timing
                 model(x)
                 times = []
                 for _ in range(repeats):
@@ -153,13 +157,16 @@ def child(runtime: str, threads: int, repeats: int, cache: Path, spinning: bool)
                     model(x)
                     times.append(time.perf_counter() - tic)
                 out[f"{name} {size}"] = 1e3 * statistics.median(times)
-    print(json.dumps({"threads": threads, "ms": out}))
+                mean[f"{name} {size}"] = 1e3 * statistics.mean(times)
+            used[name] = model.usage()
+    print(json.dumps({"threads": threads, "ms": out, "mean_ms": mean, **({"usage": used} if tune else {})}))
 
 
 def run_setting(setting: tuple, repeats: int, cache: Path) -> dict:
     """Start the setting's process(es); returns the threads used and the mean of their medians."""
     runtime, threads, wait, processes = setting
-    if threads == "rule":
+    tune = threads == "tuned"
+    if threads in ("rule", "tuned"):
         threads = worker_threads(processes)
     env = {k: v for k, v in os.environ.items() if k not in ("OMP_NUM_THREADS", "OMP_WAIT_POLICY")}
     env["OMP_NUM_THREADS"] = str(threads)
@@ -169,14 +176,19 @@ def run_setting(setting: tuple, repeats: int, cache: Path) -> dict:
                "--cache", str(cache)]
     if runtime == "onnxruntime" and wait == "active":
         command.append("--spin")
+    if tune:
+        command.append("--tune")
     procs = [subprocess.Popen(command, env=env, stdout=subprocess.PIPE, text=True) for _ in range(processes)]
     results = [json.loads(p.communicate()[0].strip().splitlines()[-1]) for p in procs]
     keys = results[0]["ms"]
-    return {"threads": threads, "ms": {k: statistics.mean(r["ms"][k] for r in results) for k in keys}}
+    usage = {"usage": results[0]["usage"]} if tune else {}
+    return {"threads": threads, **{stat: {k: statistics.mean(r[stat][k] for r in results) for k in keys}
+                                   for stat in ("ms", "mean_ms")}, **usage}
 
 
-def runtime_table(rounds: int, repeats: int, competitors: int) -> dict[str, dict[str, float]]:
-    """Median over ``rounds`` interleaved rounds of every setting, beside ``competitors`` busy loops."""
+def runtime_table(rounds: int, repeats: int, competitors: int) -> tuple[dict[str, dict[str, float]], dict[str, list[dict]]]:
+    """Median over ``rounds`` interleaved rounds of every setting, beside ``competitors`` busy loops;
+    also each round's results per setting."""
     with tempfile.TemporaryDirectory() as tmp:
         cache = Path(tmp)
         for name in RUNTIME_MODELS:  # export once here, so no child times an export
@@ -207,7 +219,7 @@ def runtime_table(rounds: int, repeats: int, competitors: int) -> dict[str, dict
     for label, row in table.items():
         print(f"| {label} | {row['threads']:.0f} | " + " | ".join(f"{row[c]:.1f}" for c in columns) + " |")
     print(f"load after {os.getloadavg()}")
-    return table
+    return table, runs
 
 
 def print_goals(table: dict[str, dict[str, float]]) -> None:
@@ -228,6 +240,18 @@ def print_goals(table: dict[str, dict[str, float]]) -> None:
         f"{label} {row[crop] / base:.2f}" for label, row in table.items()))
 
 
+
+def print_tuning(runs: dict[str, list[dict]]) -> None:
+    """Rule + tuning against 1 thread: mean ms per pass (probes paid), as a ratio within each round
+    (the two ran minutes apart at most), then the median over the rounds."""
+    columns = [f"{name} {size}" for name in RUNTIME_MODELS for size in SIZES]
+    for runtime in ("torch", "onnxruntime"):
+        tuned, one = runs[f"{runtime}, rule + tuning (n_jobs=1)"], runs[f"{runtime}, 1 thread"]
+        ratios = {c: statistics.median(t["mean_ms"][c] / o["mean_ms"][c] for t, o in zip(tuned, one)) for c in columns}
+        print(f"{runtime}: rule + tuning / 1 thread, mean per pass: " + ", ".join(f"{c} {r:.2f}" for c, r in ratios.items())
+              + f" (slower than 1 thread by more than 5 % in {sum(r > 1.05 for r in ratios.values())} of {len(ratios)})")
+
+
 def main() -> None:
     if "--child" in sys.argv:
         parser = argparse.ArgumentParser()
@@ -235,8 +259,9 @@ def main() -> None:
         parser.add_argument("--repeats", type=int)
         parser.add_argument("--cache", type=Path)
         parser.add_argument("--spin", action="store_true")
+        parser.add_argument("--tune", action="store_true")
         args = parser.parse_args()
-        child(args.child[0], int(args.child[1]), args.repeats, args.cache, args.spin)
+        child(args.child[0], int(args.child[1]), args.repeats, args.cache, args.spin, args.tune)
         return
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--device", default="cpu")
@@ -253,7 +278,9 @@ def main() -> None:
     device = torch.device(args.device)
     print(f"device {args.device}, torch {torch.__version__}, load average {os.getloadavg()}")
     if device.type == "cpu":
-        print_goals(runtime_table(args.rounds, args.repeats, args.competitors))
+        table, runs = runtime_table(args.rounds, args.repeats, args.competitors)
+        print_goals(table)
+        print_tuning(runs)
     if args.only_runtimes:
         return
     torch.set_num_threads(1)

@@ -12,7 +12,7 @@ from tae.enhancers import load_enhancer
 from tae.enhancers.base import Enhancer
 from tae.enhancers import runtime as runtime_module
 from tae.enhancers.online import OnlineEnhancer
-from tae.enhancers.runtime import EnhancerRuntime, OnnxSessions, RuntimeMismatch, enhancer_fingerprint
+from tae.enhancers.runtime import EnhancerRuntime, OnnxSessions, RuntimeMismatch, SizeChoice, enhancer_fingerprint
 from tae.errors import ConfigError
 
 torch.set_num_threads(1)
@@ -152,9 +152,9 @@ def test_auto_takes_onnxruntime_only_where_it_is_faster(tmp_path, monkeypatch):
 
     run_session = OnnxSessions.__call__
 
-    def slow_session(self, batch):
+    def slow_session(self, batch, threads=None):
         time.sleep(0.05)
-        return run_session(self, batch)
+        return run_session(self, batch, threads)
 
     monkeypatch.setattr(OnnxSessions, "__call__", slow_session)
     monkeypatch.setattr(runtime_module, "_CHOICES", {})
@@ -198,3 +198,96 @@ def test_enhance_and_track_stages_select_the_runtime(tmp_path):
         assert np.abs(a - b).max() <= 1
     outcome = track.run(compose([*common, "tracker=kcf", "track.mode=online", "track.runtime=auto"]))
     assert not outcome.failures and outcome.summary["runtime"] == "auto"
+
+
+def test_a_size_choice_runs_the_fastest_median_and_follows_a_change_of_load():
+    choice = SizeChoice([("torch", 2), ("torch", 1)], window=3, reprobe_every=4)
+    for _ in range(3):
+        choice.record(("torch", 2), 0.020)
+        choice.record(("torch", 1), 0.010)
+    assert choice.chosen == ("torch", 1)
+    ran = []
+    for _ in range(40):  # 2 threads become 4x faster than 1 (the other process stopped)
+        candidate = choice.next()
+        ran.append(candidate)
+        choice.record(candidate, 0.005 if candidate == ("torch", 2) else 0.010)
+    two = [i for i, c in enumerate(ran) if c == ("torch", 2)]
+    assert two[:2] == [1, 5]  # every 4th call of the size probes the other candidate
+    switched = two[2]  # the second fresh sample moves the median of 3
+    assert switched <= 9 and choice.chosen == ("torch", 2)
+    one_after = [i for i, c in enumerate(ran) if c == ("torch", 1) and i > switched]
+    assert one_after and all(b - a == 4 for a, b in zip(one_after, one_after[1:]))  # probes only
+
+
+class _ThreadBound(Enhancer):
+    """Sleeps ``slow_s`` when torch runs with ``slow_threads`` threads, else briefly."""
+
+    name = "thread_bound"
+
+    def __init__(self, slow_threads: int) -> None:
+        super().__init__()
+        self.slow_threads = slow_threads
+        self.seen: list[int] = []
+
+    def enhance(self, x: torch.Tensor) -> torch.Tensor:
+        self.seen.append(torch.get_num_threads())
+        time.sleep(0.02 if torch.get_num_threads() == self.slow_threads else 0.001)
+        return x
+
+
+@pytest.mark.parametrize("slow_threads,chosen", [(2, 1), (1, 2)])
+def test_tuned_threads_take_the_faster_count_and_restore_the_processs(slow_threads, chosen):
+    model = _ThreadBound(slow_threads)
+    before = torch.get_num_threads()
+    tuned = EnhancerRuntime(model, "torch", threads=2, tune_threads=True, timing_passes=3, reprobe_every=8)
+    x = torch.rand(1, 3, 8, 8)
+    for _ in range(16):
+        assert torch.equal(tuned(x), x)
+        assert torch.get_num_threads() == before
+    assert tuned.thread_choices == {(8, 8): chosen} and tuned.choices == {(8, 8): "torch"}
+    assert set(model.seen) == {1, 2}
+    assert model.seen[-1] == chosen and sum(tuned.usage()["8x8"].values()) == len(model.seen) == 1 + 6 + 15  # first call: 1 + 3 timed passes of each
+
+
+def test_without_tuning_or_with_one_thread_nothing_is_timed():
+    x = torch.rand(1, 3, 8, 8)
+    for runtime in (EnhancerRuntime(_ThreadBound(2), "torch", threads=2),
+                    EnhancerRuntime(_ThreadBound(2), "torch", threads=1, tune_threads=True)):
+        for _ in range(3):
+            runtime(x)
+        assert len(runtime.enhancer.seen) == 3 and set(runtime.enhancer.seen) == {runtime.threads}
+        assert runtime.usage() == {"8x8": {f"torch/{runtime.threads}": 3}}
+
+
+def test_auto_tunes_runtime_and_threads_together(tmp_path):
+    model = _perturbed("zero_dce_pp")
+    auto = EnhancerRuntime(model, "auto", tmp_path, threads=2, tune_threads=True, timing_passes=2)
+    x = torch.rand(1, 3, 24, 24) * 0.3
+    with torch.inference_mode():
+        for _ in range(4):
+            assert float((auto(x) - model(x)).abs().max()) <= 1e-5
+    counts = auto.usage()["24x24"]
+    assert set(counts) == {"onnxruntime/2", "onnxruntime/1", "torch/2", "torch/1"}
+    assert sum(counts.values()) == 1 + 2 * 4 + 3
+
+
+@pytest.mark.parametrize("threads,tuned", [("null", True), ("1", False)])
+def test_the_stages_tune_threads_unless_a_count_is_given(tmp_path, monkeypatch, threads, tuned):
+    from tae.stages import enhance, track
+    from tae.stages.config import compose
+    from tiny_benchmark import make_tiny_benchmark
+
+    make_tiny_benchmark(tmp_path / "prepared", n_sequences=1, n_frames=3)
+    seen: list[bool] = []
+    run_jobs, run_tracking = enhance.run_jobs, track.run_tracking
+    monkeypatch.setattr(enhance, "run_jobs", lambda fn, jobs, *a, **k: (
+        seen.extend(j.tune_threads for j in jobs.values()), run_jobs(fn, jobs, *a, **k))[1])
+    monkeypatch.setattr(track, "run_tracking", lambda jobs, *a, **k: (
+        seen.extend(j.tune_threads for j in jobs), run_tracking(jobs, *a, **k))[1])
+    common = ["++dataset.name=tiny", f"paths.prepared={tmp_path / 'prepared'}", f"paths.data={tmp_path / 'data'}",
+              f"paths.results={tmp_path / 'results'}", f"paths.models={tmp_path / 'models'}", "enhance.isolate=false",
+              "track.isolate=false", "enhance.mlflow=false", "track.mlflow=false", "enhancer=gamma",
+              f"enhance.torch_threads={threads}", f"track.torch_threads={threads}"]
+    enhance.run(compose(common))
+    assert not track.run(compose([*common, "tracker=kcf", "track.mode=online"])).failures
+    assert seen == [tuned, tuned]

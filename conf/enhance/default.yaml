@@ -3,7 +3,7 @@ split: test                # split of the prepared benchmark (all = every sequen
 sequences: null            # optional list of sequence names to restrict the run
 n_jobs: 1                  # worker processes (one sequence each at a time)
 isolate: true          # run sequences in worker processes even with n_jobs=1 (a native crash fails one sequence)
-torch_threads: null        # threads per worker; null = tae.jobs.worker_threads (1 unless 2+ idle CPUs per worker)
+torch_threads: null        # threads per worker; null = tae.jobs.worker_threads (CPUs / n_jobs), each input size tuned to 1 where faster
 runtime: torch             # forward pass: torch | onnxruntime | auto (ONNX Runtime per frame size where measured faster; CPU)
 onnx_cache: ${paths.models}/onnx_cache  # ONNX graphs of runtime=onnxruntime|auto, one per enhancer and size
 device: cpu                # where the enhancer runs (cpu, cuda, cuda:1)

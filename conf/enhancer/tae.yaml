@@ -22,7 +22,7 @@ objectness_width: 32
 objectness_dilations: [1, 2, 4]  # highlightnet: the context branch's 3x3 convs (receptive field (1 + 2·Σ) x pool px = 60)
 objectness_norm: true  # highlightnet: one-group GroupNorm after each conv of the objectness head's context branch
 objectness_rgb: true   # highlightnet: the objectness head reads cat(I, F) (the trunk itself sees only the grey image)
-alpha_range: [0.05, 0.95]
+alpha_range: [0.2, 0.3]  # the Gamma curve's base α_c (γ = α^M ∈ [α, 1]): HighlightNet's g ∈ [0.2, 0.3]; α near 0.05 crushes the target's contrast
 alpha_init: 0.25
 gamma_eps: 1.0e-3
 log_k: 10.0

@@ -47,8 +47,8 @@ model:
   objectness_norm: true
   objectness_rgb: true
   alpha_range:
-  - 0.05
-  - 0.95
+  - 0.2
+  - 0.3
   alpha_init: 0.25
   gamma_eps: 0.001
   log_k: 10.0
@@ -582,8 +582,8 @@ models:
     objectness_norm: true
     objectness_rgb: true
     alpha_range:
-    - 0.05
-    - 0.95
+    - 0.2
+    - 0.3
     alpha_init: 0.25
     gamma_eps: 0.001
     log_k: 10.0
@@ -633,8 +633,8 @@ models:
     objectness_norm: true
     objectness_rgb: true
     alpha_range:
-    - 0.05
-    - 0.95
+    - 0.2
+    - 0.3
     alpha_init: 0.25
     gamma_eps: 0.001
     log_k: 10.0
@@ -684,8 +684,8 @@ models:
     objectness_norm: true
     objectness_rgb: true
     alpha_range:
-    - 0.05
-    - 0.95
+    - 0.2
+    - 0.3
     alpha_init: 0.25
     gamma_eps: 0.001
     log_k: 10.0

@@ -47,8 +47,8 @@ model:
   objectness_norm: true
   objectness_rgb: true
   alpha_range:
-  - 0.05
-  - 0.95
+  - 0.2
+  - 0.3
   alpha_init: 0.25
   gamma_eps: 0.001
   log_k: 10.0
@@ -601,8 +601,8 @@ models:
     objectness_norm: true
     objectness_rgb: true
     alpha_range:
-    - 0.05
-    - 0.95
+    - 0.2
+    - 0.3
     alpha_init: 0.25
     gamma_eps: 0.001
     log_k: 10.0
@@ -652,8 +652,8 @@ models:
     objectness_norm: true
     objectness_rgb: true
     alpha_range:
-    - 0.05
-    - 0.95
+    - 0.2
+    - 0.3
     alpha_init: 0.25
     gamma_eps: 0.001
     log_k: 10.0
@@ -703,8 +703,8 @@ models:
     objectness_norm: true
     objectness_rgb: true
     alpha_range:
-    - 0.05
-    - 0.95
+    - 0.2
+    - 0.3
     alpha_init: 0.25
     gamma_eps: 0.001
     log_k: 10.0
@@ -754,8 +754,8 @@ models:
     objectness_norm: true
     objectness_rgb: true
     alpha_range:
-    - 0.05
-    - 0.95
+    - 0.2
+    - 0.3
     alpha_init: 0.25
     gamma_eps: 0.001
     log_k: 10.0
@@ -805,8 +805,8 @@ models:
     objectness_norm: true
     objectness_rgb: true
     alpha_range:
-    - 0.05
-    - 0.95
+    - 0.2
+    - 0.3
     alpha_init: 0.25
     gamma_eps: 0.001
     log_k: 10.0
@@ -856,8 +856,8 @@ models:
     objectness_norm: true
     objectness_rgb: true
     alpha_range:
-    - 0.05
-    - 0.95
+    - 0.2
+    - 0.3
     alpha_init: 0.25
     gamma_eps: 0.001
     log_k: 10.0

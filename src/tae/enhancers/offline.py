@@ -109,6 +109,7 @@ class EnhanceJob:
     settings: Mapping[str, Any] | None = None  # recorded in the manifest once a first batch is written
     runtime: Runtime = "torch"  # what runs the forward pass (``tae.enhancers.runtime``)
     onnx_cache: Path | None = None  # where ``onnxruntime`` / ``auto`` keep their graphs
+    tune_threads: bool = False  # each frame size may run on 1 thread where faster (``EnhancerRuntime``)
 
 
 def _fingerprint(seq: Sequence, settings: Mapping[str, Any] | None) -> str:
@@ -123,7 +124,7 @@ def enhance_sequence(job: EnhanceJob) -> int:
     inputs = _fingerprint(seq, job.settings)  # before reading: frames changed during the run make it stale
     time_file(job.root, seq.name).unlink(missing_ok=True)  # unfinished until the new frames are all written
     online = OnlineEnhancer(job.make_enhancer(), job.device, job.channel_order, job.batch_size, job.runtime,
-                            job.onnx_cache)
+                            job.onnx_cache, job.tune_threads)
     paths = enhanced_frame_paths(job.root, seq)
     paths[0].parent.mkdir(parents=True, exist_ok=True)
     seconds: list[float] = []

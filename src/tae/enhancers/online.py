@@ -47,6 +47,8 @@ class OnlineEnhancer:
     bounds how many images go through one forward pass in ``enhance_images``. ``runtime``
     (``torch`` | ``onnxruntime`` | ``auto``, with its graphs in ``onnx_cache``) is what runs the
     forward pass (``tae.enhancers.runtime``); the conversions around it are the same for all.
+    ``tune_threads`` lets each input size run on 1 thread where that is faster than this
+    process's torch thread count (``EnhancerRuntime``).
     """
 
     def __init__(
@@ -57,13 +59,14 @@ class OnlineEnhancer:
         batch_size: int = 1,
         runtime: Runtime = "torch",
         onnx_cache: str | Path | None = None,
+        tune_threads: bool = False,
     ) -> None:
         _check_order(channel_order, "channel_order")
         if batch_size < 1:
             raise ValueError(f"batch_size must be >= 1, got {batch_size}")
         self.device = torch.device(device)
         self.enhancer = enhancer.to(self.device).eval()
-        self.forward = EnhancerRuntime(self.enhancer, runtime, onnx_cache, str(self.device))
+        self.forward = EnhancerRuntime(self.enhancer, runtime, onnx_cache, str(self.device), tune_threads=tune_threads)
         self.channel_order = channel_order
         self.batch_size = int(batch_size)
         self.name = enhancer.name

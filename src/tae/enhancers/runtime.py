@@ -13,14 +13,23 @@ path by construction.
   that builds the graph and the torch/onnx versions, so a changed model never reuses a stale file.
   The first batch of each size is also run through PyTorch: a difference above ``tolerance`` is
   an error (:class:`RuntimeMismatch`).
-* ``auto``: as ``onnxruntime``, but a size whose graph does not export, does not match, or is not
-  faster than PyTorch in ``timing_passes`` interleaved passes of each (medians compared) stays on
-  PyTorch. ``choices`` records what each size runs on; sessions and choices are kept for the
-  process, so later sequences of a worker reuse them.
+* ``auto``: as ``onnxruntime``, but a size whose graph does not export or does not match stays
+  on PyTorch, and one that does runs on whichever runtime is faster (below).
 
-ONNX Runtime runs on the CPU with ``torch.get_num_threads()`` intra-op threads and no spinning
-(waiting threads sleep, as ``tae.jobs.WAIT_POLICY`` makes torch's do). A CUDA device always uses
-PyTorch (``onnxruntime`` with ``device=cuda`` is refused).
+Both runtimes use ``threads`` intra-op threads (default ``torch.get_num_threads()``; ONNX Runtime
+with no spinning: waiting threads sleep, as ``tae.jobs.WAIT_POLICY`` makes torch's do). With
+``tune_threads`` a size also tries 1 thread. When a size has several candidates ``(runtime,
+threads)``, its first batch times ``timing_passes`` interleaved passes of each and the lowest
+median runs; every ``reprobe_every``-th later call runs another candidate once, so the choice
+follows the machine's load (:class:`SizeChoice`). ``choices`` and ``thread_choices`` say what
+each size runs on now, ``usage()`` how many passes each candidate ran; sessions and choices are
+kept for the process, so later sequences of a worker reuse them. A CUDA device always uses
+PyTorch with no tuning (``onnxruntime`` with ``device=cuda`` is refused).
+
+Candidates compute the same function but not the same floating-point sums (oneDNN splits some
+convolutions differently per thread count; ONNX Runtime has its own kernels): outputs differ by
+~1e-7, which can move a uint8 value by one step. A fixed runtime and thread count give
+run-to-run identical outputs.
 """
 
 from __future__ import annotations
@@ -31,7 +40,7 @@ import statistics
 import sys
 import time
 import warnings
-from collections.abc import Callable
+from collections import deque
 from pathlib import Path
 from typing import Any, Literal
 
@@ -47,8 +56,8 @@ TOLERANCE = 1e-5
 OPSET = 17
 
 _SESSIONS: dict[tuple[Any, ...], dict[tuple[int, int], Any]] = {}
-_CHOICES: dict[tuple[Any, ...], dict[tuple[int, int], str]] = {}
-"""Per process, by fingerprint and settings: a worker that enhances sequence after sequence opens,
+_CHOICES: dict[tuple[Any, ...], dict[tuple[int, int], SizeChoice]] = {}
+"""Per process, by model and settings: a worker that enhances sequence after sequence opens,
 checks and times each size once (the runners build a fresh ``OnlineEnhancer`` per sequence)."""
 
 
@@ -118,29 +127,29 @@ class OnnxSessions:
         self.opset = opset
         self.fingerprint = enhancer_fingerprint(enhancer, opset)
 
-    @property
-    def sessions(self) -> dict[tuple[int, int], Any]:
-        """This process's open sessions of this graph family, by (H, W)."""
-        threads = self.threads or torch.get_num_threads()
+    def sessions(self, threads: int | None = None) -> dict[tuple[int, int], Any]:
+        """This process's open sessions of this graph family with ``threads`` intra-op threads, by (H, W)."""
+        threads = threads or self.threads or torch.get_num_threads()
         return _SESSIONS.setdefault((self.fingerprint, str(self.cache_dir), threads, self.spinning), {})
 
     def path(self, height: int, width: int) -> Path:
         """The cached graph for ``height`` x ``width``."""
         return self.cache_dir / f"{self.enhancer.name}-{self.fingerprint[:20]}-{height}x{width}.onnx"
 
-    def _open(self, path: Path) -> Any:
+    def _open(self, path: Path, threads: int) -> Any:
         import onnxruntime as ort
 
         options = ort.SessionOptions()
-        options.intra_op_num_threads = self.threads or torch.get_num_threads()
+        options.intra_op_num_threads = threads
         options.inter_op_num_threads = 1
         options.add_session_config_entry("session.intra_op.allow_spinning", "1" if self.spinning else "0")
         options.log_severity_level = 3  # no warnings about unused initialisers on every session
         return ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
 
-    def session(self, height: int, width: int) -> Any:
+    def session(self, height: int, width: int, threads: int | None = None) -> Any:
         """The session for ``height`` x ``width`` (exporting the graph when the cache has none)."""
-        key, sessions = (height, width), self.sessions
+        threads = threads or self.threads or torch.get_num_threads()
+        key, sessions = (height, width), self.sessions(threads)
         if key not in sessions:
             from tae.models.export import export_onnx
 
@@ -149,52 +158,148 @@ class OnnxSessions:
                 with warnings.catch_warnings():  # the tracer's notes on size-dependent constants: intended here
                     warnings.simplefilter("ignore")
                     export_onnx(self.enhancer, path, height, width, dynamic=True, opset=self.opset)
-            sessions[key] = self._open(path)
+            sessions[key] = self._open(path, threads)
         return sessions[key]
 
-    def __call__(self, x: torch.Tensor) -> torch.Tensor:
-        session = self.session(int(x.shape[-2]), int(x.shape[-1]))
+    def __call__(self, x: torch.Tensor, threads: int | None = None) -> torch.Tensor:
+        """``x`` through the session of its size with ``threads`` intra-op threads (default: the
+        sessions' ``threads``, else ``torch.get_num_threads()``)."""
+        session = self.session(int(x.shape[-2]), int(x.shape[-1]), threads)
         (y,) = session.run(["enhanced"], {"low": x.detach().cpu().contiguous().numpy().astype(np.float32, copy=False)})
         return torch.from_numpy(y)
 
 
-def _seconds(fn: Callable[[], Any]) -> float:
-    tic = time.perf_counter()
-    fn()
-    return time.perf_counter() - tic
+class SizeChoice:
+    """The candidates ``(runtime, threads)`` of one input size, their latest times, and the one that runs.
+
+    Each candidate keeps its last ``window`` times; the one with the lowest median runs. Every
+    ``reprobe_every``-th call runs one of the others instead (in turn), so a choice made at one
+    load follows the load when it changes: a candidate that has become faster wins within a few
+    probes, and a probe of a slower one costs at most one pass in ``reprobe_every``.
+    """
+
+    def __init__(self, candidates: list[tuple[str, int]], window: int, reprobe_every: int) -> None:
+        self.times: dict[tuple[str, int], deque[float]] = {c: deque(maxlen=window) for c in candidates}
+        self.reprobe_every = reprobe_every
+        self.calls: dict[tuple[str, int], int] = dict.fromkeys(candidates, 0)
+        self.chosen = candidates[0]
+        self._probes = 0
+
+    def next(self) -> tuple[str, int]:
+        """The candidate to run now."""
+        done = sum(self.calls.values())
+        others = [c for c in self.times if c != self.chosen]
+        if others and done % self.reprobe_every == self.reprobe_every - 1:
+            self._probes += 1
+            return others[(self._probes - 1) % len(others)]
+        return self.chosen
+
+    def record(self, candidate: tuple[str, int], seconds: float) -> None:
+        """One pass of ``candidate`` took ``seconds``; the fastest median now runs."""
+        self.times[candidate].append(seconds)
+        self.calls[candidate] += 1
+        timed = {c: statistics.median(t) for c, t in self.times.items() if t}
+        self.chosen = min(timed, key=lambda c: (timed[c], c != self.chosen))
 
 
 class EnhancerRuntime:
-    """``enhancer(x)`` through the chosen runtime (see the module docstring); call it like the enhancer."""
+    """``enhancer(x)`` through the chosen runtime and thread count (see the module docstring); call
+    it like the enhancer.
+
+    ``threads`` is the intra-op thread count (default ``torch.get_num_threads()``). With
+    ``tune_threads`` and more than 1 thread on the CPU, each input size also tries 1 thread and
+    keeps whichever is faster (:class:`SizeChoice`): many small ops pay a thread wake-up each,
+    so on a small input, or beside another busy process, 1 thread can beat 2 (``docs/enhancers.md``).
+    """
 
     def __init__(self, enhancer: Enhancer, runtime: Runtime = "torch", cache_dir: str | Path | None = None,
-                 device: str = "cpu", tolerance: float = TOLERANCE, timing_passes: int = 5) -> None:
+                 device: str = "cpu", tolerance: float = TOLERANCE, timing_passes: int = 5,
+                 threads: int | None = None, tune_threads: bool = False, reprobe_every: int = 32) -> None:
         check_runtime(runtime, device)
         if runtime != "torch" and cache_dir is None:
             raise ConfigError(f"runtime={runtime} needs a cache folder for its ONNX graphs (onnx_cache)")
+        if timing_passes < 1 or reprobe_every < 2:
+            raise ConfigError(f"timing_passes must be >= 1 and reprobe_every >= 2, got {timing_passes}, {reprobe_every}")
         self.enhancer = enhancer
         self.name = enhancer.name
         on_cpu = torch.device(device).type == "cpu"
         self.runtime = runtime if on_cpu else "torch"
         self.tolerance = tolerance
         self.timing_passes = timing_passes
+        self.reprobe_every = reprobe_every
+        self.threads = int(threads or torch.get_num_threads())
+        self.thread_counts = (self.threads, 1) if tune_threads and on_cpu and self.threads > 1 else (self.threads,)
         self.onnx = OnnxSessions(enhancer, cache_dir) if self.runtime != "torch" else None
-        self.choices: dict[tuple[int, int], str] = {} if self.onnx is None else _CHOICES.setdefault(
-            (self.runtime, self.onnx.fingerprint, torch.get_num_threads(), tolerance), {})
-        """The runtime each input size runs on (filled on first use of the size, shared in this
-        process by runtimes of the same enhancer, runtime and thread count)."""
+        key = _settings_key(enhancer) if self.onnx is None else self.onnx.fingerprint
+        self.sizes: dict[tuple[int, int], SizeChoice] = _CHOICES.setdefault(
+            (self.runtime, key, self.thread_counts, tolerance, timing_passes, reprobe_every), {})
+        """Each input size's candidates and choice (made on first use of the size, shared in this
+        process by runtimes of the same enhancer, runtime and thread counts)."""
+
+    @property
+    def choices(self) -> dict[tuple[int, int], str]:
+        """The runtime each input size runs on now."""
+        return {size: choice.chosen[0] for size, choice in self.sizes.items()}
+
+    @property
+    def thread_choices(self) -> dict[tuple[int, int], int]:
+        """The intra-op thread count each input size runs with now."""
+        return {size: choice.chosen[1] for size, choice in self.sizes.items()}
+
+    def usage(self) -> dict[str, dict[str, int]]:
+        """Passes run so far per size (``HxW``) and candidate (``runtime/threads``), probes included."""
+        return {f"{h}x{w}": {f"{r}/{n}": calls for (r, n), calls in choice.calls.items() if calls}
+                for (h, w), choice in self.sizes.items()}
 
     def __call__(self, x: torch.Tensor) -> torch.Tensor:
-        if self.onnx is None:
-            return self.enhancer(x)
         key = (int(x.shape[-2]), int(x.shape[-1]))
-        choice = self.choices.get(key)
+        choice = self.sizes.get(key)
         if choice is None:
             return self._first(x, key)
-        return self.onnx(x) if choice == "onnxruntime" else self.enhancer(x)
+        if len(choice.times) == 1:
+            choice.calls[choice.chosen] += 1
+            return self._run(choice.chosen, x)
+        candidate = choice.next()
+        tic = time.perf_counter()
+        y = self._run(candidate, x)
+        choice.record(candidate, time.perf_counter() - tic)
+        return y
+
+    def _run(self, candidate: tuple[str, int], x: torch.Tensor) -> torch.Tensor:
+        runtime, threads = candidate
+        if runtime == "onnxruntime":
+            assert self.onnx is not None
+            return self.onnx(x, threads)
+        if threads == torch.get_num_threads():
+            return self.enhancer(x)
+        before = torch.get_num_threads()
+        torch.set_num_threads(threads)
+        try:
+            return self.enhancer(x)
+        finally:
+            torch.set_num_threads(before)
 
     def _first(self, x: torch.Tensor, key: tuple[int, int]) -> torch.Tensor:
-        """First batch of a size: export, check against PyTorch, and (``auto``) time both."""
+        """First batch of a size: export and check against PyTorch (ONNX Runtime), then time the
+        candidates in interleaved passes when there are several."""
+        runtimes = ["torch"] if self.onnx is None else self._onnx_runtimes(x, key)
+        candidates = [(r, n) for r in runtimes for n in self.thread_counts]
+        choice = SizeChoice(candidates, self.timing_passes, self.reprobe_every)
+        with torch.inference_mode():
+            y = self._run(candidates[0], x)
+            choice.calls[candidates[0]] += 1
+            if len(candidates) > 1:
+                for _ in range(self.timing_passes):
+                    for candidate in candidates:
+                        tic = time.perf_counter()
+                        self._run(candidate, x)
+                        choice.record(candidate, time.perf_counter() - tic)
+        self.sizes[key] = choice
+        return y
+
+    def _onnx_runtimes(self, x: torch.Tensor, key: tuple[int, int]) -> list[str]:
+        """The runtimes size ``key`` may run on: ONNX Runtime when its graph exports and agrees with
+        PyTorch within the tolerance (an error under ``onnxruntime``), and PyTorch under ``auto``."""
         assert self.onnx is not None
         with torch.inference_mode():
             want = self.enhancer(x)
@@ -212,20 +317,11 @@ class EnhancerRuntime:
                                       f"({type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}); "
                                       "use runtime=torch") from None
             print(f"tae: {self.name} at {key[0]}x{key[1]} stays on PyTorch ({str(err).splitlines()[0]})", file=sys.stderr)
-            self.choices[key] = "torch"
-            return want
-        if self.runtime == "auto":
-            self.choices[key] = "onnxruntime" if self._onnx_faster(x) else "torch"
-        else:
-            self.choices[key] = "onnxruntime"
-        return got if self.choices[key] == "onnxruntime" else want
+            return ["torch"]
+        return ["onnxruntime", "torch"] if self.runtime == "auto" else ["onnxruntime"]
 
-    def _onnx_faster(self, x: torch.Tensor) -> bool:
-        """Interleaved passes of both runtimes on ``x``: is ONNX Runtime's median time lower?"""
-        assert self.onnx is not None
-        torch_s, onnx_s = [], []
-        with torch.inference_mode():
-            for _ in range(self.timing_passes):
-                torch_s.append(_seconds(lambda: self.enhancer(x)))
-                onnx_s.append(_seconds(lambda: self.onnx(x)))
-        return statistics.median(onnx_s) < statistics.median(torch_s)
+
+def _settings_key(enhancer: Enhancer) -> tuple[Any, ...]:
+    """What an enhancer's speed depends on (its classes and settings, not its weights): the key
+    that lets the next sequence's copy of the same model reuse the choices made for it."""
+    return tuple((name, type(m).__qualname__, repr(sorted(_settings(m).items()))) for name, m in enhancer.named_modules())

@@ -106,7 +106,7 @@ class TAE(Enhancer):
         decoder_channels: int = 32,
         feat_channels: int = 16,
         mask_hidden: int = 8,
-        alpha_range: Sequence[float] = (0.05, 0.95),
+        alpha_range: Sequence[float] = (0.2, 0.3),
         alpha_init: float = 0.25,
         gamma_eps: float = 1.0e-3,
         log_k: float = 10.0,

@@ -52,7 +52,8 @@ def run(cfg: DictConfig) -> dict[str, int]:
         with output_lock(root) as lock:
             jobs = {
                 seq.name: EnhanceJob(seq, root, make_enhancer, str(stage.device), stage.channel_order,
-                                     int(stage.batch_size), settings, runtime, onnx_cache)
+                                     int(stage.batch_size), settings, runtime, onnx_cache,
+                                     tune_threads=stage.get("torch_threads") is None)
                 for seq in sequences
                 if stage.force or not is_enhanced(root, seq)
             }

@@ -88,6 +88,7 @@ def run(cfg: DictConfig) -> TrackOutcome:
         jobs.append(TrackJob(
             seq, out_dir, make_tracker, make_enhancer if mode == "online" else None, enhance_at,
             str(stage.device), stage.channel_order, offline_s, mode, region, runtime, onnx_cache, settings,
+            tune_threads=stage.get("torch_threads") is None,
         ))
     meta = {"benchmark": benchmark.name, "tracker": probe.label, "enhancer": label, "mode": mode,
             "enhance_at": enhance_at if mode == "online" else None, "channel_order": stage.channel_order,

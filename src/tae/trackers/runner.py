@@ -73,6 +73,8 @@ class TrackJob:
     settings: dict[str, Any] = field(default_factory=dict)
     """What produced the results (tracker and enhancer configs, mode, ...): recorded per sequence;
     a finished sequence made with other settings is redone, not silently kept."""
+    tune_threads: bool = False
+    """Each crop or frame size may run the enhancer on 1 thread where faster (``EnhancerRuntime``)."""
 
 
 def format_box(box: np.ndarray) -> str:
@@ -117,7 +119,7 @@ def track_sequence(job: TrackJob) -> int:
         from tae.enhancers.online import OnlineEnhancer
 
         online = OnlineEnhancer(job.make_enhancer(), job.device, job.channel_order, runtime=job.runtime,
-                                onnx_cache=job.onnx_cache)
+                                onnx_cache=job.onnx_cache, tune_threads=job.tune_threads)
         if job.enhance_at == "search_region":
             from tae.enhancers.search_region import SearchRegionEnhancer
 
