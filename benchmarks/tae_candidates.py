@@ -42,6 +42,7 @@ SETTINGS = {
     # what each default choice does, one at a time
     "hl_unbounded": ["model.gpp_max_weight=null"],
     "hl_alpha_at_lr": ["train.optim.lr_scales.alpha.logit=1"],
+    "hl_alpha_005": ["model.alpha_range=[0.05,0.95]"],
     "hl_width16": ["model.objectness_width=16"],
     "hl_official_init": OFFICIAL,
     # what does not raise the objectness IoU: twice the steps, a context branch that sees the whole crop
