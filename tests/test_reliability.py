@@ -239,7 +239,8 @@ def test_a_lock_listing_live_workers_of_a_dead_run_is_refused(tmp_path):
 
 
 def test_ctrl_c_cancels_queued_work_stops_workers_and_exits_130(tmp_path):
-    proc = _start(tmp_path, n_sequences=8, n_frames=10, seconds=0.1)
+    # 24 s of work on 2 workers: a loaded machine cannot finish it all between the first result and the signal
+    proc = _start(tmp_path, n_sequences=12, n_frames=10, seconds=0.2)
     out = tmp_path / "out"
     workers = _wait_for_workers(out / LOCK_NAME, proc, 2)
     deadline = time.monotonic() + 60
@@ -254,7 +255,7 @@ def test_ctrl_c_cancels_queued_work_stops_workers_and_exits_130(tmp_path):
     assert err.rstrip().splitlines()[-1] == "tae track: interrupted; finished work is kept and a rerun resumes"
     assert not any(_alive(p) for p in workers)
     done = _finished(out)
-    assert 1 <= len(done) < 8  # queued sequences were cancelled
+    assert 1 <= len(done) < 12  # queued sequences were cancelled
     for name in done:  # what finished is intact
         assert len((out / f"{name}.txt").read_text().splitlines()) == 10
     assert not list(out.rglob("*.tmp")) and not (out / LOCK_NAME).exists()

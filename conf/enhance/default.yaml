@@ -8,7 +8,7 @@ runtime: torch             # forward pass: torch | onnxruntime | auto (ONNX Runt
 onnx_cache: ${paths.models}/onnx_cache  # ONNX graphs of runtime=onnxruntime|auto, one per enhancer and size
 device: cpu                # where the enhancer runs (cpu, cuda, cuda:1)
 channel_order: rgb         # what the enhancer sees: rgb | bgr (reproduces harnesses that fed BGR)
-batch_size: 1          # frames per forward pass (1 keeps offline == online bit-exact for any net)
+batch_size: 1          # frames per forward pass (1 keeps offline == online bit-exact for any net at a fixed torch_threads)
 force: false               # redo finished sequences (and replace frames made with other settings)
 label: null                # enhancer folder name (default: enhancer.name)
 mlflow: true           # log enhance/<benchmark>/<enhancer>/{fps,frames,failed} to MLflow
