@@ -96,7 +96,8 @@ def worker_threads(n_jobs: int, requested: int | None = None, in_process: bool =
     (short layers pay a sleeping thread's wake-up; ``docs/tae.md``, Speed). So the share drops to 1
     where the waiting cannot be passive: work run in this process (``in_process``) after torch was
     loaded with spinning waits (:func:`passive_waiting`). ``n_jobs`` workers never hold more
-    threads than there are CPUs.
+    threads than there are CPUs. Within that share the stages let the enhancer run each input
+    size on 1 thread where that is measured faster (``EnhancerRuntime(tune_threads=True)``).
     """
     if requested:
         return int(requested)
