@@ -14,7 +14,10 @@ Zero-DCE++ at both sizes under PyTorch and ONNX Runtime (``tae.enhancers.runtime
 ``tae.jobs.worker_threads`` picks, waiting passively (2 for one worker here); each setting runs in a fresh process
 (libgomp reads ``OMP_WAIT_POLICY`` once), ``--rounds`` times interleaved, median of the rounds'
 medians. The ``n_jobs=2`` rows run two such processes at once (the runner's two workers) and give
-their mean time per pass. The goals are then checked against these figures.
+their mean time per pass. The goals are then checked against these figures. The ``rule + tuning``
+rows let each size choose between 1 thread and the rule's count (``EnhancerRuntime(tune_threads=True)``);
+their mean ms per pass (probes paid) is compared with 1 thread's within each round.
+``--tuning-only`` runs just those rows and the 1-thread rows, for more rounds at less cost.
 """
 
 from __future__ import annotations
@@ -186,9 +189,10 @@ def run_setting(setting: tuple, repeats: int, cache: Path) -> dict:
                                    for stat in ("ms", "mean_ms")}, **usage}
 
 
-def runtime_table(rounds: int, repeats: int, competitors: int) -> tuple[dict[str, dict[str, float]], dict[str, list[dict]]]:
-    """Median over ``rounds`` interleaved rounds of every setting, beside ``competitors`` busy loops;
-    also each round's results per setting."""
+def runtime_table(rounds: int, repeats: int, competitors: int,
+                  settings: dict[str, tuple] = SETTINGS) -> tuple[dict[str, dict[str, float]], dict[str, list[dict]]]:
+    """Median over ``rounds`` interleaved rounds of each of ``settings``, beside ``competitors`` busy
+    loops; also each round's results per setting."""
     with tempfile.TemporaryDirectory() as tmp:
         cache = Path(tmp)
         for name in RUNTIME_MODELS:  # export once here, so no child times an export
@@ -200,9 +204,9 @@ def runtime_table(rounds: int, repeats: int, competitors: int) -> tuple[dict[str
         signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # a timeout's SIGTERM still stops the busy loops
         try:
             print(f"\nruntimes and threads beside {competitors} busy-loop process(es); load before {os.getloadavg()}")
-            runs: dict[str, list[dict]] = {label: [] for label in SETTINGS}
+            runs: dict[str, list[dict]] = {label: [] for label in settings}
             for round_ in range(rounds):
-                for label, setting in SETTINGS.items():
+                for label, setting in settings.items():
                     runs[label].append(run_setting(setting, repeats, cache))
                     print(f"round {round_ + 1}, {label}: " + json.dumps(runs[label][-1]), flush=True)
         finally:
@@ -241,6 +245,10 @@ def print_goals(table: dict[str, dict[str, float]]) -> None:
 
 
 
+TUNING_PAIRS = tuple(f"{runtime}, {kind}" for runtime in ("torch", "onnxruntime")
+                     for kind in ("1 thread", "rule + tuning (n_jobs=1)"))
+
+
 def print_tuning(runs: dict[str, list[dict]]) -> None:
     """Rule + tuning against 1 thread: mean ms per pass (probes paid), as a ratio within each round
     (the two ran minutes apart at most), then the median over the rounds."""
@@ -274,10 +282,17 @@ def main() -> None:
     parser.add_argument("--rounds", type=int, default=2, help="interleaved rounds of the runtime table")
     parser.add_argument("--competitors", type=int, default=1, help="busy-loop processes beside the runtime table")
     parser.add_argument("--only-runtimes", action="store_true", help="the runtime table and the goals only")
+    parser.add_argument("--tuning-only", action="store_true",
+                        help="only 1 thread and rule + tuning per runtime, interleaved: the tuning ratios")
     args = parser.parse_args()
     device = torch.device(args.device)
     print(f"device {args.device}, torch {torch.__version__}, load average {os.getloadavg()}")
     if device.type == "cpu":
+        if args.tuning_only:
+            _, runs = runtime_table(args.rounds, args.repeats, args.competitors,
+                                    {k: v for k, v in SETTINGS.items() if k in TUNING_PAIRS})
+            print_tuning(runs)
+            return
         table, runs = runtime_table(args.rounds, args.repeats, args.competitors)
         print_goals(table)
         print_tuning(runs)
