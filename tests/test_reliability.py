@@ -151,6 +151,7 @@ TESTS = Path(__file__).resolve().parent
 SRC = TESTS.parent / "src"
 
 _RUN = textwrap.dedent("""
+    import signal
     import sys
     from functools import partial
     from pathlib import Path
@@ -158,6 +159,9 @@ _RUN = textwrap.dedent("""
     from tae.trackers.runner import TrackJob, run_tracking
     from tiny_benchmark import Sleepy, make_tiny_benchmark
 
+    # a shell starts a foreground job with Ctrl-C at Python's default, whatever the test runner's
+    # own OS-level disposition is (an exec'd child inherits an ignored SIGINT)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     base = Path(sys.argv[1])
     bench = make_tiny_benchmark(base / "prepared", n_sequences=int(sys.argv[2]), n_frames=int(sys.argv[3]))
     jobs = [TrackJob(seq, base / "out", partial(Sleepy, float(sys.argv[4]))) for seq in bench]
