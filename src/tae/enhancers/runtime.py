@@ -127,10 +127,14 @@ class OnnxSessions:
         self.opset = opset
         self.fingerprint = enhancer_fingerprint(enhancer, opset)
 
+    def intra_op_threads(self, threads: int | None = None) -> int:
+        """``threads``, else the sessions' ``threads``, else ``torch.get_num_threads()``."""
+        return int(threads or self.threads or torch.get_num_threads())
+
     def sessions(self, threads: int | None = None) -> dict[tuple[int, int], Any]:
         """This process's open sessions of this graph family with ``threads`` intra-op threads, by (H, W)."""
-        threads = threads or self.threads or torch.get_num_threads()
-        return _SESSIONS.setdefault((self.fingerprint, str(self.cache_dir), threads, self.spinning), {})
+        return _SESSIONS.setdefault((self.fingerprint, str(self.cache_dir), self.intra_op_threads(threads),
+                                     self.spinning), {})
 
     def path(self, height: int, width: int) -> Path:
         """The cached graph for ``height`` x ``width``."""
@@ -148,7 +152,7 @@ class OnnxSessions:
 
     def session(self, height: int, width: int, threads: int | None = None) -> Any:
         """The session for ``height`` x ``width`` (exporting the graph when the cache has none)."""
-        threads = threads or self.threads or torch.get_num_threads()
+        threads = self.intra_op_threads(threads)
         key, sessions = (height, width), self.sessions(threads)
         if key not in sessions:
             from tae.models.export import export_onnx
@@ -282,12 +286,14 @@ class EnhancerRuntime:
     def _first(self, x: torch.Tensor, key: tuple[int, int]) -> torch.Tensor:
         """First batch of a size: export and check against PyTorch (ONNX Runtime), then time the
         candidates in interleaved passes when there are several."""
-        runtimes = ["torch"] if self.onnx is None else self._onnx_runtimes(x, key)
-        candidates = [(r, n) for r in runtimes for n in self.thread_counts]
-        choice = SizeChoice(candidates, self.timing_passes, self.reprobe_every)
         with torch.inference_mode():
-            y = self._run(candidates[0], x)
-            choice.calls[candidates[0]] += 1
+            if self.onnx is None:
+                runtimes, y = ["torch"], self._run(("torch", self.threads), x)
+            else:
+                runtimes, y = self._check_onnx(x, key)
+            candidates = [(r, n) for r in runtimes for n in self.thread_counts]
+            choice = SizeChoice(candidates, self.timing_passes, self.reprobe_every)
+            choice.calls[candidates[0]] += 1  # y is its output
             if len(candidates) > 1:
                 for _ in range(self.timing_passes):
                     for candidate in candidates:
@@ -297,14 +303,14 @@ class EnhancerRuntime:
         self.sizes[key] = choice
         return y
 
-    def _onnx_runtimes(self, x: torch.Tensor, key: tuple[int, int]) -> list[str]:
-        """The runtimes size ``key`` may run on: ONNX Runtime when its graph exports and agrees with
-        PyTorch within the tolerance (an error under ``onnxruntime``), and PyTorch under ``auto``."""
+    def _check_onnx(self, x: torch.Tensor, key: tuple[int, int]) -> tuple[list[str], torch.Tensor]:
+        """The runtimes size ``key`` may run on, and the first one's output for ``x``: ONNX Runtime
+        when its graph exports and agrees with PyTorch within the tolerance (an error under
+        ``onnxruntime``), and PyTorch under ``auto``."""
         assert self.onnx is not None
-        with torch.inference_mode():
-            want = self.enhancer(x)
+        want = self._run(("torch", self.threads), x)
         try:
-            got = self.onnx(x)
+            got = self._run(("onnxruntime", self.threads), x)
             error = float((got - want).abs().max())
             if error > self.tolerance or got.shape != want.shape:
                 raise RuntimeMismatch(f"enhancer {self.name!r} at {key[0]}x{key[1]}: ONNX Runtime differs from PyTorch "
@@ -317,8 +323,8 @@ class EnhancerRuntime:
                                       f"({type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}); "
                                       "use runtime=torch") from None
             print(f"tae: {self.name} at {key[0]}x{key[1]} stays on PyTorch ({str(err).splitlines()[0]})", file=sys.stderr)
-            return ["torch"]
-        return ["onnxruntime", "torch"] if self.runtime == "auto" else ["onnxruntime"]
+            return ["torch"], want
+        return (["onnxruntime", "torch"] if self.runtime == "auto" else ["onnxruntime"]), got
 
 
 def _settings_key(enhancer: Enhancer) -> tuple[Any, ...]:
