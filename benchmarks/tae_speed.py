@@ -118,6 +118,7 @@ def compare(device: torch.device, repeats: int, threads: tuple[int, ...]) -> dic
 
 GOAL_CROP_MS, GOAL_FRAME_MS, GOAL_RATIO = 33.0, 100.0, 5.0
 RUNTIME_MODELS = ("tae", "zero_dce_pp")
+COLUMNS = tuple(f"{name} {size}" for name in RUNTIME_MODELS for size in SIZES)
 SETTINGS = {  # label: (runtime, threads or "rule", wait policy, processes at once)
     "torch, 1 thread": ("torch", 1, "passive", 1),
     "torch, 2 threads, spinning": ("torch", 2, "active", 1),
@@ -217,11 +218,10 @@ def runtime_table(rounds: int, repeats: int, competitors: int,
     for label, results in runs.items():
         table[label] = {k: statistics.median(r["ms"][k] for r in results) for k in results[0]["ms"]}
         table[label]["threads"] = results[0]["threads"]
-    columns = [f"{name} {size}" for name in RUNTIME_MODELS for size in SIZES]
-    print("\n| setting | threads | " + " | ".join(f"ms {c}" for c in columns) + " |")
-    print("|---|---|" + "---|" * len(columns))
+    print("\n| setting | threads | " + " | ".join(f"ms {c}" for c in COLUMNS) + " |")
+    print("|---|---|" + "---|" * len(COLUMNS))
     for label, row in table.items():
-        print(f"| {label} | {row['threads']:.0f} | " + " | ".join(f"{row[c]:.1f}" for c in columns) + " |")
+        print(f"| {label} | {row['threads']:.0f} | " + " | ".join(f"{row[c]:.1f}" for c in COLUMNS) + " |")
     print(f"load after {os.getloadavg()}")
     return table, runs
 
@@ -244,7 +244,6 @@ def print_goals(table: dict[str, dict[str, float]]) -> None:
         f"{label} {row[crop] / base:.2f}" for label, row in table.items()))
 
 
-
 TUNING_PAIRS = tuple(f"{runtime}, {kind}" for runtime in ("torch", "onnxruntime")
                      for kind in ("1 thread", "rule + tuning (n_jobs=1)"))
 
@@ -252,10 +251,9 @@ TUNING_PAIRS = tuple(f"{runtime}, {kind}" for runtime in ("torch", "onnxruntime"
 def print_tuning(runs: dict[str, list[dict]]) -> None:
     """Rule + tuning against 1 thread: mean ms per pass (probes paid), as a ratio within each round
     (the two ran minutes apart at most), then the median over the rounds."""
-    columns = [f"{name} {size}" for name in RUNTIME_MODELS for size in SIZES]
     for runtime in ("torch", "onnxruntime"):
         tuned, one = runs[f"{runtime}, rule + tuning (n_jobs=1)"], runs[f"{runtime}, 1 thread"]
-        ratios = {c: statistics.median(t["mean_ms"][c] / o["mean_ms"][c] for t, o in zip(tuned, one)) for c in columns}
+        ratios = {c: statistics.median(t["mean_ms"][c] / o["mean_ms"][c] for t, o in zip(tuned, one)) for c in COLUMNS}
         print(f"{runtime}: rule + tuning / 1 thread, mean per pass: " + ", ".join(f"{c} {r:.2f}" for c, r in ratios.items())
               + f" (slower than 1 thread by more than 5 % in {sum(r > 1.05 for r in ratios.values())} of {len(ratios)})")
 
