@@ -207,7 +207,7 @@ def test_a_size_choice_runs_the_fastest_median_and_follows_a_change_of_load():
         choice.record(("torch", 1), 0.010)
     assert choice.chosen == ("torch", 1)
     ran = []
-    for _ in range(40):  # 2 threads become 4x faster than 1 (the other process stopped)
+    for _ in range(40):  # 2 threads drop from 20 to 5 ms, below 1 thread's 10 (the other process stopped)
         candidate = choice.next()
         ran.append(candidate)
         choice.record(candidate, 0.005 if candidate == ("torch", 2) else 0.010)
@@ -220,7 +220,7 @@ def test_a_size_choice_runs_the_fastest_median_and_follows_a_change_of_load():
 
 
 class _ThreadBound(Enhancer):
-    """Sleeps ``slow_s`` when torch runs with ``slow_threads`` threads, else briefly."""
+    """Sleeps 20 ms when torch runs with ``slow_threads`` threads, else 1 ms."""
 
     name = "thread_bound"
 
