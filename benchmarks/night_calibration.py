@@ -24,7 +24,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import cv2
 import numpy as np
@@ -107,9 +107,23 @@ def _print_table(columns: dict[str, dict[str, dict[str, dict[str, float]]]], tra
         print("| " + " | ".join(cells) + " |")
 
 
-def delta_errors(sequences: list[Sequence], results: Path, trackers: list[str], enhancers: list[str]) -> dict[tuple[str, str], tuple[float, float]]:
-    """Per (tracker, enhancer): the mean over sequences of the per-sequence AUC Δ vs ``none`` and its
-    standard error (std / √n), in points: how much of a Δ one draw of sequences can give."""
+class DeltaSpread(NamedTuple):
+    """A (tracker, enhancer) Δ in AUC points over sequences: mean, standard error (std / √n), and
+    how many sequences it moves by more than ``MOVE_POINTS`` up and down."""
+
+    mean: float
+    se: float
+    up: int
+    down: int
+    n: int
+
+
+MOVE_POINTS = 1.0
+
+
+def delta_errors(sequences: list[Sequence], results: Path, trackers: list[str], enhancers: list[str]) -> dict[tuple[str, str], DeltaSpread]:
+    """Per (tracker, enhancer): the per-sequence AUC Δ vs ``none`` as a ``DeltaSpread``: how much of
+    a Δ one draw of sequences can give, and on how few sequences its sign rests."""
     protocol = Protocol.preset("v4r")
     gt = {s.name: s.gt for s in sequences}
     lengths = {n: len(b) for n, b in gt.items()}
@@ -125,12 +139,14 @@ def delta_errors(sequences: list[Sequence], results: Path, trackers: list[str], 
         for enhancer in enhancers:
             if enhancer != "none":
                 delta = 100.0 * (per_sequence(tracker, enhancer) - base)
-                out[tracker, enhancer] = (float(delta.mean()), float(delta.std(ddof=1) / np.sqrt(len(delta))))
+                out[tracker, enhancer] = DeltaSpread(float(delta.mean()), float(delta.std(ddof=1) / np.sqrt(len(delta))),
+                                                     int((delta > MOVE_POINTS).sum()), int((delta < -MOVE_POINTS).sum()), len(delta))
     return out
 
 
-def _print_errors(label: str, errors: dict[tuple[str, str], tuple[float, float]]) -> None:
-    print(f"  {label}: " + "; ".join(f"{t} {e} {m:+.1f} ± {se:.1f}" for (t, e), (m, se) in errors.items()))
+def _print_errors(label: str, errors: dict[tuple[str, str], DeltaSpread]) -> None:
+    print(f"  {label} (sequences up / down by > {MOVE_POINTS:g} point of n): " + "; ".join(
+        f"{t} {e} {d.mean:+.1f} ± {d.se:.1f} ({d.up}/{d.down} of {d.n})" for (t, e), d in errors.items()))
 
 
 def _print_goals(goals: list[Goal]) -> None:
@@ -187,7 +203,7 @@ def main(argv: list[str] | None = None) -> int:
         names = list(enhancers)
         print("\nOPE v4r AUC (Δ vs none in AUC points)")
         _print_table(columns, list(trackers), names)
-        print("\nPer-sequence Δ vs none, mean ± standard error over sequences (AUC points)")
+        print("\nPer-sequence Δ vs none, mean ± standard error over sequences (AUC points), and how many sequences move")
         _print_errors("NightSynth", delta_errors(test, work / "results" / "synth", list(trackers), names))
         if stills_test:
             _print_errors("stills", delta_errors(stills_test, work / "results" / stills_results, list(trackers), names))
