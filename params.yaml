@@ -38,6 +38,7 @@ model:
   mask_hidden: 8
   mask_stride: 2
   mask_floor: 0.0
+  feature_scale: 1
   objectness_pool: 4
   objectness_width: 32
   objectness_dilations:
@@ -566,6 +567,7 @@ models:
     mask_hidden: 8
     mask_stride: 2
     mask_floor: 0.0
+    feature_scale: 1
     objectness_pool: 4
     objectness_width: 32
     objectness_dilations:

@@ -48,6 +48,8 @@ SETTINGS = {
     # what does not raise the objectness IoU: twice the steps, a context branch that sees the whole crop
     "hl_768_steps": ["train.epochs=32"],
     "hl_context_124px": ["model.objectness_dilations=[1,2,4,8]"],
+    # F, O and M at half resolution (the speed option)
+    "hl_feature_scale2": ["model.feature_scale=2"],
     # the paper's forms of Eq. 4 and 8
     "hl_gated": ["model.fusion=weighted_sum"],
     "hl_literal": ["model.mask_gating=none", "model.fusion=weighted_sum"],

@@ -4,8 +4,10 @@ Run: ``OMP_NUM_THREADS=2 PYTHONPATH=src:benchmarks python benchmarks/tae_speed.p
 Inference MACs and times come from ``enhancer_speed.measure`` (FlopCounterMode, FLOPs / 2, at
 the padded size; the element-wise curve maths is not counted; median of ``--repeats`` passes).
 The comparison table times, in the same run and thread setting, the default TAE (HighlightNet
-backbone), the U-Net TAE (``conf/model/tae_unet.yaml``) and Zero-DCE++ on a 256² crop and a
-640x360 frame, with 1 and with 2 intra-op threads, and prints the ratios the budget is stated in.
+backbone), TAE with ``feature_scale=2`` (F, O and M at half resolution), the U-Net TAE
+(``conf/model/tae_unet.yaml``) and Zero-DCE++ on a 256² crop and a 640x360 frame, with 1 and with
+2 intra-op threads, and prints the ratios the budget is stated in. ``--feature-scale 2`` runs the
+runtime table below with that TAE.
 ``uptime``'s load is printed with the figures: on a shared machine absolute times vary 2-4x.
 
 The runtime table (``--competitors N`` busy-loop processes run beside it, default 1) times TAE and
@@ -46,7 +48,8 @@ from tae.training import EnhancerDataModule, EnhancerModule
 
 VARIANTS = ("baseline", "ta", "ta_mc")
 UNET = {"backbone": "unet", "mask_hidden": 32, "mask_stride": 1, "fusion": "weighted_sum"}  # conf/model/tae_unet.yaml
-COMPARED = {"tae": ("tae", {}), "tae_unet": ("tae", UNET), "zero_dce_pp": ("zero_dce_pp", {})}
+COMPARED = {"tae": ("tae", {}), "tae_feature_scale2": ("tae", {"feature_scale": 2}), "tae_unet": ("tae", UNET),
+            "zero_dce_pp": ("zero_dce_pp", {})}
 SIZES = {"256²": (256, 256), "640x360": (360, 640)}
 
 
@@ -134,13 +137,15 @@ SETTINGS = {  # label: (runtime, threads or "rule", wait policy, processes at on
 }
 
 
-def runtime_model(name: str, runtime: str, cache: Path, tune_threads: bool = False) -> EnhancerRuntime:
-    """The seeded model ``name`` behind ``runtime`` (same seed, same weights: one cached graph per size)."""
+def runtime_model(name: str, runtime: str, cache: Path, tune_threads: bool = False, feature_scale: int = 1) -> EnhancerRuntime:
+    """The seeded model ``name`` behind ``runtime`` (same seed, same weights: one cached graph per
+    size); TAE with ``feature_scale``."""
     torch.manual_seed(0)
-    return EnhancerRuntime(load_enhancer(name).eval(), runtime, cache, tune_threads=tune_threads)  # type: ignore[arg-type]
+    options = {"feature_scale": feature_scale} if name == "tae" else {}
+    return EnhancerRuntime(load_enhancer(name, **options).eval(), runtime, cache, tune_threads=tune_threads)  # type: ignore[arg-type]
 
 
-def child(runtime: str, threads: int, repeats: int, cache: Path, spinning: bool, tune: bool) -> None:
+def child(runtime: str, threads: int, repeats: int, cache: Path, spinning: bool, tune: bool, feature_scale: int) -> None:
     """One setting in this fresh process: the median and the mean ms per pass of ``repeats``
     passes per model and size, as JSON on stdout (a tuned setting's mean pays for its probes of
     the slower thread count)."""
@@ -148,7 +153,7 @@ def child(runtime: str, threads: int, repeats: int, cache: Path, spinning: bool,
     out, mean, used = {}, {}, {}
     with torch.inference_mode():
         for name in RUNTIME_MODELS:
-            model = runtime_model(name, runtime, cache, tune)
+            model = runtime_model(name, runtime, cache, tune, feature_scale)
             if model.onnx is not None:
                 model.onnx.spinning = spinning
             for size, (h, w) in SIZES.items():
@@ -166,7 +171,7 @@ def child(runtime: str, threads: int, repeats: int, cache: Path, spinning: bool,
     print(json.dumps({"threads": threads, "ms": out, "mean_ms": mean, **({"usage": used} if tune else {})}))
 
 
-def run_setting(setting: tuple, repeats: int, cache: Path) -> dict:
+def run_setting(setting: tuple, repeats: int, cache: Path, feature_scale: int) -> dict:
     """Start the setting's process(es); returns the threads used and the mean of their medians."""
     runtime, threads, wait, processes = setting
     tune = threads == "tuned"
@@ -177,7 +182,7 @@ def run_setting(setting: tuple, repeats: int, cache: Path) -> dict:
     if wait == "passive":
         env["OMP_WAIT_POLICY"] = WAIT_POLICY
     command = [sys.executable, __file__, "--child", runtime, str(threads), "--repeats", str(repeats),
-               "--cache", str(cache)]
+               "--cache", str(cache), "--feature-scale", str(feature_scale)]
     if runtime == "onnxruntime" and wait == "active":
         command.append("--spin")
     if tune:
@@ -190,14 +195,14 @@ def run_setting(setting: tuple, repeats: int, cache: Path) -> dict:
                                    for stat in ("ms", "mean_ms")}, **usage}
 
 
-def runtime_table(rounds: int, repeats: int, competitors: int,
-                  settings: dict[str, tuple] = SETTINGS) -> tuple[dict[str, dict[str, float]], dict[str, list[dict]]]:
+def runtime_table(rounds: int, repeats: int, competitors: int, settings: dict[str, tuple] = SETTINGS,
+                  feature_scale: int = 1) -> tuple[dict[str, dict[str, float]], dict[str, list[dict]]]:
     """Median over ``rounds`` interleaved rounds of each of ``settings``, beside ``competitors`` busy
     loops; also each round's results per setting."""
     with tempfile.TemporaryDirectory() as tmp:
         cache = Path(tmp)
         for name in RUNTIME_MODELS:  # export once here, so no child times an export
-            model = runtime_model(name, "onnxruntime", cache)
+            model = runtime_model(name, "onnxruntime", cache, feature_scale=feature_scale)
             for h, w in SIZES.values():
                 with torch.inference_mode():
                     model(torch.rand(1, 3, h, w) * 0.3)
@@ -208,7 +213,7 @@ def runtime_table(rounds: int, repeats: int, competitors: int,
             runs: dict[str, list[dict]] = {label: [] for label in settings}
             for round_ in range(rounds):
                 for label, setting in settings.items():
-                    runs[label].append(run_setting(setting, repeats, cache))
+                    runs[label].append(run_setting(setting, repeats, cache, feature_scale))
                     print(f"round {round_ + 1}, {label}: " + json.dumps(runs[label][-1]), flush=True)
         finally:
             for process in busy:
@@ -266,8 +271,9 @@ def main() -> None:
         parser.add_argument("--cache", type=Path)
         parser.add_argument("--spin", action="store_true")
         parser.add_argument("--tune", action="store_true")
+        parser.add_argument("--feature-scale", type=int, default=1)
         args = parser.parse_args()
-        child(args.child[0], int(args.child[1]), args.repeats, args.cache, args.spin, args.tune)
+        child(args.child[0], int(args.child[1]), args.repeats, args.cache, args.spin, args.tune, args.feature_scale)
         return
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--device", default="cpu")
@@ -282,16 +288,18 @@ def main() -> None:
     parser.add_argument("--only-runtimes", action="store_true", help="the runtime table and the goals only")
     parser.add_argument("--tuning-only", action="store_true",
                         help="only 1 thread and rule + tuning per runtime, interleaved: the tuning ratios")
+    parser.add_argument("--feature-scale", type=int, default=1,
+                        help="the runtime table's TAE with this model.feature_scale (F, O and M downscaled)")
     args = parser.parse_args()
     device = torch.device(args.device)
     print(f"device {args.device}, torch {torch.__version__}, load average {os.getloadavg()}")
     if device.type == "cpu":
         if args.tuning_only:
             _, runs = runtime_table(args.rounds, args.repeats, args.competitors,
-                                    {k: v for k, v in SETTINGS.items() if k in TUNING_PAIRS})
+                                    {k: v for k, v in SETTINGS.items() if k in TUNING_PAIRS}, args.feature_scale)
             print_tuning(runs)
             return
-        table, runs = runtime_table(args.rounds, args.repeats, args.competitors)
+        table, runs = runtime_table(args.rounds, args.repeats, args.competitors, feature_scale=args.feature_scale)
         print_goals(table)
         print_tuning(runs)
     if args.only_runtimes:
@@ -314,6 +322,7 @@ def main() -> None:
     for n in (1, 2):
         for s in SIZES:
             print(f"{s}, {n} thread(s): TAE / Zero-DCE++ = {times['tae', s, n] / times['zero_dce_pp', s, n]:.2f}, "
+                  f"TAE feature_scale 2 / Zero-DCE++ = {times['tae_feature_scale2', s, n] / times['zero_dce_pp', s, n]:.2f}, "
                   f"U-Net TAE / TAE = {times['tae_unet', s, n] / times['tae', s, n]:.1f}")
     print(f"load average after: {os.getloadavg()}")
     if args.skip_training:

@@ -15,10 +15,11 @@ REPO = Path(__file__).resolve().parents[1]
 torch.set_num_threads(1)
 
 
-@pytest.mark.parametrize("variant,size", [("ta_mc", (72, 90)), ("baseline", (48, 64))])
-def test_onnx_matches_pytorch(tmp_path, variant, size):
+@pytest.mark.parametrize("variant,size,options", [("ta_mc", (72, 90), {}), ("baseline", (48, 64), {}),
+                                                  ("ta_mc", (72, 96), {"feature_scale": 2})])
+def test_onnx_matches_pytorch(tmp_path, variant, size, options):
     torch.manual_seed(1)
-    model = load_enhancer("tae", **variant_options(variant))
+    model = load_enhancer("tae", **variant_options(variant), **options)
     with torch.no_grad():  # move off the init so the GPP weights are not uniform
         for p in model.parameters():
             p.add_(0.05 * torch.randn_like(p))

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import pytest
 import torch
+import torch.nn.functional as F
 
 from tae.enhancers import load_enhancer
 from tae.enhancers._dce import dce_trunk
@@ -112,6 +113,29 @@ def test_any_input_size_is_padded_to_the_heads_multiple():
     assert model.pad_multiple == 4
     out = model.outputs(torch.rand(1, 3, 37, 51) * 0.3)
     assert out["enhanced"].shape == (1, 3, 37, 51) and out["objectness"].shape == (1, 1, 37, 51)
+
+
+def test_feature_scale_computes_the_maps_downscaled_and_the_curves_at_full_resolution():
+    torch.manual_seed(0)
+    model = load_enhancer("tae", feature_scale=2).eval()
+    assert model.pad_multiple == 8
+    x = 0.1 + 0.2 * torch.rand(1, 3, 48, 64)
+    x[..., ::2, ::2] = 0.05  # one-pixel detail that a half-resolution output could not carry
+    with torch.no_grad():
+        out = model.outputs(x)
+        small = F.interpolate(x, scale_factor=0.5, mode="bilinear")
+        features = model.features(small)
+        logits = model.objectness(torch.cat([small, features], dim=1))
+        mask = model.mask(torch.cat([torch.sigmoid(logits), features], dim=1))
+        logits, mask = (F.interpolate(m, size=x.shape[-2:], mode="bilinear", align_corners=False) for m in (logits, mask))
+        torch.testing.assert_close(out["logits"], logits)
+        torch.testing.assert_close(out["mask"], torch.sigmoid(logits) * mask)
+        # pointwise curves: a pixel's output follows its own input value, so the detail stays
+        assert bool((out["enhanced"][..., ::2, ::2] < out["enhanced"][..., 1::2, 1::2]).all())
+    assert model.outputs(torch.rand(1, 3, 37, 51) * 0.3)["enhanced"].shape == (1, 3, 37, 51)
+    for bad in (0, 1.5):
+        with pytest.raises(ValueError, match="feature_scale"):
+            load_enhancer("tae", feature_scale=bad)
 
 
 def test_unknown_backbone_or_fusion_is_refused():

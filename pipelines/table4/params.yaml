@@ -38,6 +38,7 @@ model:
   mask_hidden: 8
   mask_stride: 2
   mask_floor: 0.0
+  feature_scale: 1
   objectness_pool: 4
   objectness_width: 32
   objectness_dilations:
@@ -592,6 +593,7 @@ models:
     mask_hidden: 8
     mask_stride: 2
     mask_floor: 0.0
+    feature_scale: 1
     objectness_pool: 4
     objectness_width: 32
     objectness_dilations:
@@ -643,6 +645,7 @@ models:
     mask_hidden: 8
     mask_stride: 2
     mask_floor: 0.0
+    feature_scale: 1
     objectness_pool: 4
     objectness_width: 32
     objectness_dilations:
@@ -694,6 +697,7 @@ models:
     mask_hidden: 8
     mask_stride: 2
     mask_floor: 0.0
+    feature_scale: 1
     objectness_pool: 4
     objectness_width: 32
     objectness_dilations:
@@ -745,6 +749,7 @@ models:
     mask_hidden: 8
     mask_stride: 2
     mask_floor: 0.0
+    feature_scale: 1
     objectness_pool: 4
     objectness_width: 32
     objectness_dilations:
@@ -796,6 +801,7 @@ models:
     mask_hidden: 8
     mask_stride: 2
     mask_floor: 0.0
+    feature_scale: 1
     objectness_pool: 4
     objectness_width: 32
     objectness_dilations:
@@ -847,6 +853,7 @@ models:
     mask_hidden: 8
     mask_stride: 2
     mask_floor: 0.0
+    feature_scale: 1
     objectness_pool: 4
     objectness_width: 32
     objectness_dilations:

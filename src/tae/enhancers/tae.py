@@ -39,7 +39,9 @@ The two switches give the paper's Table 3 rows: Baseline (both off), +TA (``targ
 RetinaNet prior init; with PyTorch's default init the head did not learn within the CPU budget.
 ``gpp_temperature`` divides the GPP's logits (T > 1 slows the softmax's saturation);
 ``gpp_max_weight`` (default 0.9) bounds any one curve's fusion weight (``docs/tae.md``: without it
-the loss drives the fusion to a single curve).
+the loss drives the fusion to a single curve). ``feature_scale`` s > 1 computes F, O and M on the
+input bilinearly downscaled by s and upsamples O's logits and M back (Zero-DCE++'s ``scale_factor``
+applied to TAE's maps; not in the paper): the curves and the fusion still act at full resolution.
 """
 
 from __future__ import annotations
@@ -136,6 +138,7 @@ class TAE(Enhancer):
         features_init: str = "kaiming",
         mask_stride: int = 2,
         mask_floor: float = 0.0,
+        feature_scale: int = 1,
         seed: int = 0,
     ) -> None:
         super().__init__()
@@ -151,6 +154,9 @@ class TAE(Enhancer):
         if not 0.0 <= mask_floor < 1.0:
             raise ValueError(f"tae: mask_floor must lie in [0, 1), got {mask_floor}")
         self.backbone, self.fusion, self.mask_floor = backbone, fusion, float(mask_floor)
+        if int(feature_scale) != feature_scale or feature_scale < 1:
+            raise ValueError(f"tae: feature_scale must be an integer >= 1, got {feature_scale}")
+        self.feature_scale = int(feature_scale)
         # the HighlightNet trunk is grey; the objectness head may also see the colour image
         self.objectness_rgb = bool(objectness_rgb) and backbone == "highlightnet"
         # without O there is nothing to gate by (the Baseline row)
@@ -189,20 +195,30 @@ class TAE(Enhancer):
         self.lambda_exp, self.lambda_col, self.lambda_tv, self.lambda_spa = lambda_exp, lambda_col, lambda_tv, lambda_spa
         self.exp_patch, self.exp_level, self.tv_on = exp_patch, exp_level, tv_on
         parts = (self.features, self.objectness, self.mask)
-        self.pad_multiple = math.lcm(*(int(getattr(p, a, 1)) for p in parts for a in ("stride", "pool")))
+        heads_multiple = math.lcm(*(int(getattr(p, a, 1)) for p in parts for a in ("stride", "pool")))
+        self.pad_multiple = heads_multiple * (self.feature_scale if self.highlightnet is None else 1)
 
     # ----------------------------------------------------------------------------------- model
     def _maps(self, x: torch.Tensor) -> dict[str, torch.Tensor]:
         if self.highlightnet is not None:
             enhanced, r, t = self.highlightnet.official_outputs(x)
             return {"enhanced": enhanced, "mask": r.expand(-1, 3, -1, -1), "truncated": t}
-        features = self.features(x)
+        # feature_scale s: F, O and M at 1/s of the input (as Zero-DCE++'s scale_factor), upsampled
+        # bilinearly; the curves still act on every input pixel
+        small = x if self.feature_scale == 1 else F.interpolate(x, scale_factor=1 / self.feature_scale, mode="bilinear")
+        features = self.features(small)
         out: dict[str, torch.Tensor] = {}
         if self.objectness is not None:
-            logits = self.objectness(torch.cat([x, features], dim=1) if self.objectness_rgb else features)
-            out["logits"], out["objectness"] = logits, torch.sigmoid(logits)
-            features = torch.cat([out["objectness"], features], dim=1)
+            logits = self.objectness(torch.cat([small, features], dim=1) if self.objectness_rgb else features)
+            objectness = torch.sigmoid(logits)
+            features = torch.cat([objectness, features], dim=1)
+            if self.feature_scale > 1:
+                logits = _upsample(logits, x)
+                objectness = torch.sigmoid(logits)
+            out["logits"], out["objectness"] = logits, objectness
         mask = self.mask(features)
+        if self.feature_scale > 1:
+            mask = _upsample(mask, x)
         if self.mask_gating == "objectness":
             # M <= O: the background's gamma stays near the identity whatever L_exp asks for;
             # detached so the enhancement losses cannot buy brightness by raising O (only L_loc
@@ -336,6 +352,10 @@ class TAE(Enhancer):
             f"backbone={self.backbone}, target_aware={self.target_aware}, multi_curve={self.multi_curve}, "
             f"lambda_loc={self.lambda_loc}, mask_gating={self.mask_gating}, fusion={self.fusion}"
         )
+
+
+def _upsample(maps: torch.Tensor, like: torch.Tensor) -> torch.Tensor:
+    return F.interpolate(maps, size=like.shape[-2:], mode="bilinear", align_corners=False)
 
 
 def variant_options(variant: str) -> dict[str, Any]:
