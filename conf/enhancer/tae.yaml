@@ -17,7 +17,7 @@ feat_channels: 16
 mask_hidden: 8
 mask_stride: 2       # f_CNN's first conv strided, logits upsampled (1/4 of the cost)
 mask_floor: 0.0      # M = floor + (1 - floor)·M: with mask_weighted, the background gets `floor` of the fused enhancement
-feature_scale: 1     # F, O and M on the input downscaled by this, upsampled back (as Zero-DCE++'s scale_factor; not in the paper)
+feature_scale: 1     # F, O and M on the input downscaled by this, upsampled back (as Zero-DCE++'s scale_factor; not in the paper; the Baseline ignores it)
 objectness_pool: 4   # highlightnet: the objectness head's context branch works at 1/4 resolution
 objectness_width: 32
 objectness_dilations: [1, 2, 4]  # highlightnet: the context branch's 3x3 convs (receptive field (1 + 2·Σ) x pool px = 60)

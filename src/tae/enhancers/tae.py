@@ -42,6 +42,7 @@ RetinaNet prior init; with PyTorch's default init the head did not learn within 
 the loss drives the fusion to a single curve). ``feature_scale`` s > 1 computes F, O and M on the
 input bilinearly downscaled by s and upsamples O's logits and M back (Zero-DCE++'s ``scale_factor``
 applied to TAE's maps; not in the paper): the curves and the fusion still act at full resolution.
+The Baseline (HighlightNet itself) ignores it.
 """
 
 from __future__ import annotations
