@@ -27,8 +27,7 @@ stages:
       - ${paths.code}/src/tae/training
       - ${paths.code}/src/tae/enhancers/tae.py
       - ${paths.code}/src/tae/enhancers/highlightnet.py   # TAE's Baseline and trunk
-      - ${paths.code}/src/tae/enhancers/_dce.py
-      - ${paths.code}/src/tae/enhancers/_init.py
+      - ${paths.code}/src/tae/nn                         # checkpoints, the DCE-Net trunk, seeded init
       - ${paths.code}/src/tae/enhancers/_transformer.py
     params:
       - models.${item.model}

@@ -1,7 +1,8 @@
 import pytest
 import torch
 
-from tae.enhancers import CheckpointError, load_enhancer
+from tae.enhancers import load_enhancer
+from tae.nn.checkpoints import CheckpointError
 
 
 def _checkpoint(tmp_path, options):

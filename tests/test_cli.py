@@ -14,6 +14,7 @@ import yaml
 from omegaconf import OmegaConf
 
 from tae import cli
+from tae.stages import command as stage_command
 from tae.stages.config import CONFIG_NAME, config_dir
 
 REPO = Path(__file__).resolve().parents[1]
@@ -31,9 +32,9 @@ PROBE = """
 import json, sys
 from tae.cli import main
 status = main(json.loads(sys.argv[1]))
-def watched(name):  # the heavy libraries and the stage modules (not config and its private helpers)
+def watched(name):  # the heavy libraries and the stage modules (not config, command and their private helpers)
     parts = name.split(".")
-    stage = parts[:2] == ["tae", "stages"] and len(parts) > 2 and parts[2] != "config" and parts[2][0] != "_"
+    stage = parts[:2] == ["tae", "stages"] and len(parts) > 2 and parts[2] not in ("command", "config") and parts[2][0] != "_"
     return stage or parts[0] in ("torch", "lightning", "mlflow", "matplotlib")
 loaded = sorted(m for m in sys.modules if watched(m))
 print("\\n@@" + json.dumps({"status": status, "loaded": loaded}))
@@ -52,8 +53,8 @@ def test_top_level_help_lists_every_command_without_importing_a_stage():
     status, out, loaded = _tae("--help")
     assert status == 0
     for command, module in cli.commands().items():
-        summary = cli.read_stage_info(cli.stage_source(module)).summary
-        assert summary and "\n".join(cli.hang(f"  {command:<16} ", summary, 100)) in out
+        summary = stage_command.read_stage_info(cli.stage_source(module)).summary
+        assert summary and "\n".join(stage_command.hang(f"  {command:<16} ", summary, 100)) in out
     assert loaded == [], f"tae --help imported {loaded}"
     assert max(len(line) for line in out.splitlines()) <= 100  # wrapped to $COLUMNS
 
@@ -86,8 +87,8 @@ def test_stage_help_marks_the_selection_after_overrides():
 def test_each_stage_declares_existing_groups_and_composable_examples(command):
     from hydra import compose, initialize_config_dir
 
-    info = cli.read_stage_info(cli.stage_source(cli.commands()[command]))
-    available = cli.group_options(config_dir())
+    info = stage_command.read_stage_info(cli.stage_source(cli.commands()[command]))
+    available = stage_command.group_options(config_dir())
     assert info.config_groups and set(info.config_groups) <= set(available)
     assert info.examples
     with initialize_config_dir(str(config_dir()), version_base="1.3"):
@@ -191,11 +192,11 @@ print(json.dumps(sorted(m for m in sys.modules if m == "torch" or m.startswith((
 def test_read_stage_info_reads_literals_and_names_a_bad_one(tmp_path):
     source = tmp_path / "stage.py"
     source.write_text('"""Do a thing.\n\nMore."""\nCONFIG_GROUPS = ("a", "b")\nEXAMPLES = ("tae x k=1",)\n')
-    info = cli.read_stage_info(source)
+    info = stage_command.read_stage_info(source)
     assert info.summary == "Do a thing." and info.config_groups == ("a", "b") and info.examples == ("tae x k=1",)
     source.write_text("CONFIG_GROUPS = tuple(GROUPS)\n")
     with pytest.raises(ValueError, match=r"stage\.py:1: CONFIG_GROUPS must be a literal"):
-        cli.read_stage_info(source)
+        stage_command.read_stage_info(source)
 
 
 def test_key_comments_and_leaves(tmp_path):
@@ -212,8 +213,8 @@ def test_key_comments_and_leaves(tmp_path):
         "f:              # a mapping shown as one entry\n"
         "  g: 1\n"
     )
-    comments = cli.key_comments(path)
+    comments = stage_command.key_comments(path)
     assert comments == {"a": "the a, continued", "c.d": "nested d", "f": "a mapping shown as one entry"}
     node = OmegaConf.to_container(OmegaConf.load(path))
-    assert list(cli.leaves(node, comments)) == [("a", 1), ("b", "#not a comment"), ("c.d", "x"), ("c.e", [1, 2]),
+    assert list(stage_command.leaves(node, comments)) == [("a", 1), ("b", "#not a comment"), ("c.d", "x"), ("c.e", [1, 2]),
                                                 ("f", {"g": 1})]

@@ -14,8 +14,9 @@ import pytest
 import torch
 
 from conftest import shared_path
-from tae.enhancers.base import CheckpointError, Enhancer
+from tae.enhancers.base import Enhancer
 from tae.enhancers.online import OnlineEnhancer
+from tae.nn.checkpoints import CheckpointError
 from tae.trackers import make_tracker
 from tae.trackers.deep import deep_trackers, load_tracker_weights
 from tae.trackers.parity import read_box_lines, read_fixture_frames, replay_fixture

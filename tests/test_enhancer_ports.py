@@ -15,7 +15,8 @@ from hypothesis import strategies as st
 from PIL import Image
 
 from conftest import shared_path
-from tae.enhancers import CheckpointError, load_enhancer
+from tae.enhancers import load_enhancer
+from tae.nn.checkpoints import CheckpointError
 
 FIXTURES = {
     # fixture: (enhancer name, weights file, options)

@@ -76,7 +76,7 @@ def test_the_cache_is_reused_and_keyed_by_weights_and_settings(tmp_path, monkeyp
     def no_export(*args, **kwargs):
         raise AssertionError("the cached graph should have been reused")
 
-    monkeypatch.setattr("tae.models.export.export_onnx", no_export)
+    monkeypatch.setattr("tae.enhancers.export.export_onnx", no_export)
     monkeypatch.setattr(runtime_module, "_SESSIONS", {})  # a new worker: only the file is left
     monkeypatch.setattr(runtime_module, "_CHOICES", {})
     again = EnhancerRuntime(model, "onnxruntime", tmp_path)

@@ -13,7 +13,8 @@ import torch.nn.functional as F
 from conftest import shared_path
 from PIL import Image
 
-from tae.enhancers import CheckpointError, load_enhancer, read_checkpoint
+from tae.enhancers import load_enhancer
+from tae.nn.checkpoints import CheckpointError, read_checkpoint
 
 FIXTURES = {"darklighter": "Epoch193.pth", "highlightnet": "Epoch99.pth", "ldenhancer": "model.pth"}
 PARAMS = {"darklighter": 74_768, "highlightnet": 14_951, "ldenhancer": 33_522}

@@ -11,7 +11,8 @@ import torch
 from omegaconf import OmegaConf
 from PIL import Image
 
-from tae.enhancers import CheckpointError, load_enhancer, load_state_strict, read_checkpoint
+from tae.enhancers import load_enhancer
+from tae.nn.checkpoints import CheckpointError, load_state_strict, read_checkpoint
 from tae.losses.perceptual import AlexNetBN, VGG19Features
 from tae.losses.supervised import gaussian_ssim, laplacian_edge_loss, laplacian_residual
 

@@ -16,8 +16,9 @@ from conftest import shared_path
 from tae.data import write_index
 from tae.data.nightsynth import build_benchmark
 from tae.enhancers import load_enhancer
-from tae.enhancers.base import CheckpointError, Enhancer
+from tae.enhancers.base import Enhancer
 from tae.enhancers.online import OnlineEnhancer
+from tae.nn.checkpoints import CheckpointError
 from tae.stages import track
 from tae.stages.config import compose
 from tae.trackers import make_tracker

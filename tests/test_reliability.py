@@ -19,9 +19,9 @@ import pytest
 
 from tae.data import Sequence, write_frame
 from tae.data.readers import collect_report, read_annotation, read_benchmark
-from tae.enhancers.base import CheckpointError
 from tae.errors import DataFormatError
 from tae.jobs import LOCK_NAME, OutputLocked, _alive, _listed_pids, output_lock
+from tae.nn.checkpoints import CheckpointError
 from tae.trackers.runner import TrackJob, run_tracking
 from tiny_benchmark import Sleepy, make_tiny_benchmark
 

@@ -30,7 +30,7 @@ def _write_seed(cfg):
 
 
 def test_multirun_sweeps_with_the_joblib_launcher(tmp_path, monkeypatch):
-    from tae.stages.config import stage_main
+    from tae.stages.command import stage_main
 
     monkeypatch.chdir(tmp_path)
     argv = ["-m", "seed=1,2", "launcher=joblib", f"paths.metrics={tmp_path}/out", f"hydra.sweep.dir={tmp_path}/sweep"]

@@ -9,7 +9,7 @@ import torch
 
 from tae.enhancers import load_enhancer
 from tae.enhancers.tae import variant_options
-from tae.models.export import export_onnx, onnx_max_error
+from tae.enhancers.export import export_onnx, onnx_max_error
 
 REPO = Path(__file__).resolve().parents[1]
 torch.set_num_threads(1)

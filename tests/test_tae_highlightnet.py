@@ -8,7 +8,7 @@ import torch
 import torch.nn.functional as F
 
 from tae.enhancers import load_enhancer
-from tae.enhancers._dce import dce_trunk
+from tae.nn.dce import dce_trunk
 from tae.enhancers.highlightnet import HighlightNet
 from tae.enhancers.tae import variant_options
 from tae.models.curves import fuse_curves, gamma_curve, log_curve, sigmoid_curve

@@ -1,23 +1,34 @@
-"""MLflow bookkeeping: the tracking URI, the experiment, and the tags every run carries.
+"""MLflow bookkeeping: the tracking URI, the experiment, the tags every run carries, saved views.
 
 MLflow >= 3.13 has no file store, so the backend is SQLite at the repository root
 (``sqlite:///<root>/mlflow.db``) with artifacts under ``<root>/mlruns``. The root comes from
 ``$DVC_ROOT``, which DVC points at the real repository when it runs a queued experiment in a
 temporary copy, so runs land in the real repository whichever pipeline folder runs them.
+
+The experiment is of MLflow's model-training kind (experiment tag ``mlflow.experimentKind``), so
+its UI opens on the runs table rather than on the GenAI tracing pages. ``save_runs_view`` stores a
+named view of that table (filter, sort, columns) as the experiment tag the UI's "Views" menu and
+its ``?viewStateShareKey=`` links read.
 """
 
 from __future__ import annotations
 
 import fcntl
 import hashlib
+import json
 import os
 import subprocess
-from collections.abc import Iterator, Mapping
+import time
+from collections.abc import Iterable, Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 DEFAULT_EXPERIMENT = "tae"
+EXPERIMENT_KIND_TAG = "mlflow.experimentKind"
+MODEL_TRAINING_KIND = "custom_model_development"
+SAVED_VIEW_TAG_PREFIX = "mlflow.sharedViewState."
+UI_ADDRESS = "http://127.0.0.1:5000"  # where `mlflow ui` serves by default
 
 
 def project_root() -> Path:
@@ -64,7 +75,8 @@ def database_lock(uri: str) -> Iterator[None]:
 
 def ensure_experiment(name: str = DEFAULT_EXPERIMENT, uri: str | None = None, root: str | Path | None = None) -> str:
     """Create (once) the database and the MLflow experiment ``name`` with artifacts under
-    ``<root>/mlruns``; return its id. Safe to call from parallel processes (:func:`database_lock`)."""
+    ``<root>/mlruns``, of the model-training kind; return its id. An experiment without a kind
+    (made before the kind was set) gets it. Safe to call from parallel processes (:func:`database_lock`)."""
     from mlflow.tracking import MlflowClient
 
     uri = uri or tracking_uri(root)
@@ -72,9 +84,50 @@ def ensure_experiment(name: str = DEFAULT_EXPERIMENT, uri: str | None = None, ro
         client = MlflowClient(tracking_uri=uri)
         existing = client.get_experiment_by_name(name)
         if existing is not None:
+            if EXPERIMENT_KIND_TAG not in existing.tags:  # a kind a person chose in the UI stays
+                client.set_experiment_tag(existing.experiment_id, EXPERIMENT_KIND_TAG, MODEL_TRAINING_KIND)
             return existing.experiment_id
         artifacts = (Path(root or project_root()).resolve() / "mlruns").as_uri()
-        return client.create_experiment(name, artifact_location=artifacts)
+        return client.create_experiment(name, artifact_location=artifacts,
+                                        tags={EXPERIMENT_KIND_TAG: MODEL_TRAINING_KIND})
+
+
+def column_keys(tags: Iterable[str] = (), params: Iterable[str] = (), metrics: Iterable[str] = ()) -> list[str]:
+    """The runs table's names of these columns (``tags.`variant```, ``metrics.`auc```, ...)."""
+    return [f"{kind}.`{key}`" for kind, keys in (("tags", tags), ("params", params), ("metrics", metrics))
+            for key in keys]
+
+
+def save_runs_view(key: str, name: str, search_filter: str, columns: Iterable[str], order_by: str,
+                   ascending: bool = False, experiment: str = DEFAULT_EXPERIMENT, uri: str | None = None) -> str:
+    """Store the view ``name`` of the experiment's runs table: the runs matching ``search_filter``
+    (MLflow's search syntax), sorted by the column ``order_by``, showing ``columns`` (``column_keys``).
+
+    It is the experiment tag ``mlflow.sharedViewState.<key>`` that MLflow's UI lists under "Views"
+    and opens from ``?viewStateShareKey=<key>``; saving ``key`` again replaces the view. The value
+    is the named envelope of MLflow >= 3.18 (``name``, ``createdAt``, ``state`` as plain JSON) with
+    the same state also at its top level, where earlier versions read a shared view. Returns the
+    address that opens the view (``UI_ADDRESS``, the runs tab, model-training pages)."""
+    from mlflow.tracking import MlflowClient
+
+    uri = uri or tracking_uri()
+    experiment_id = ensure_experiment(experiment, uri)
+    state = {
+        "searchFilter": search_filter, "orderByKey": order_by, "orderByAsc": ascending,
+        "selectedColumns": list(columns), "runsExpanded": {}, "runsPinned": [], "runsHidden": [],
+        "runsVisibilityMap": {}, "runsHiddenMode": "SHOW_ALL", "viewMaximized": False, "runListHidden": False,
+        "isAccordionReordered": False, "groupBy": None, "groupsExpanded": {}, "useGroupedValuesInCharts": True,
+        "hideEmptyCharts": True, "autoRefreshEnabled": True,
+    }
+    envelope = {"name": name, "createdAt": int(time.time() * 1000), "state": json.dumps(state), **state}
+    MlflowClient(tracking_uri=uri).set_experiment_tag(experiment_id, SAVED_VIEW_TAG_PREFIX + key, json.dumps(envelope))
+    return view_address(experiment_id, key)
+
+
+def view_address(experiment_id: str, key: str, base: str = UI_ADDRESS) -> str:
+    """The address of the saved view ``key`` in MLflow's UI at ``base``: the runs tab of the
+    experiment in the model-training pages (``workflowType``, which MLflow 3.18 asks for)."""
+    return f"{base}/#/experiments/{experiment_id}/runs?workflowType=machine_learning&viewStateShareKey={key}"
 
 
 def git_sha(root: str | Path | None = None) -> str:

@@ -17,14 +17,15 @@ from typing import Any, ClassVar
 import torch
 from torch import nn
 
-from tae.enhancers._init import official_normal_init_, seeded_construction
-from tae.enhancers.base import CheckpointError, Enhancer, load_state_strict, read_checkpoint, register
+from tae.enhancers.base import Enhancer, register
 from tae.losses.structure import structure_loss
 from tae.losses.zero_reference import (
     centre_weighted_exposure_loss,
     channel_energy_colour_loss,
     total_variation_loss,
 )
+from tae.nn.checkpoints import CheckpointError, load_state_strict, read_checkpoint
+from tae.nn.init import official_normal_init_, seeded_construction
 
 # torchvision ``vgg16().features`` layer indices up to relu4_3 (index 22): conv indices and widths.
 _VGG16_CONVS = ((0, 3, 64), (2, 64, 64), (5, 64, 128), (7, 128, 128), (10, 128, 256), (12, 256, 256),

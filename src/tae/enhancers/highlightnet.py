@@ -25,11 +25,11 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from tae.enhancers._dce import dce_trunk, plain_dce_layers
-from tae.enhancers._init import official_normal_init_, seeded_construction
 from tae.enhancers._transformer import PostNormBlock
 from tae.enhancers.base import Enhancer, register
 from tae.losses.zero_reference import exposure_loss, spatial_consistency_loss, total_variation_loss
+from tae.nn.dce import dce_trunk, plain_dce_layers
+from tae.nn.init import official_normal_init_, seeded_construction
 
 _LOW, _HIGH = 0.000001, 0.999999  # the official clip of v before the power
 

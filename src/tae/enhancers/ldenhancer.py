@@ -26,7 +26,6 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from tae.enhancers._init import seeded_construction
 from tae.enhancers._transformer import PostNormBlock
 from tae.enhancers.base import Enhancer, register
 from tae.losses.zero_reference import (
@@ -35,6 +34,7 @@ from tae.losses.zero_reference import (
     spatial_consistency_loss,
     total_variation_loss,
 )
+from tae.nn.init import seeded_construction
 
 _STRIDE = 16
 _POSITIONS = 500

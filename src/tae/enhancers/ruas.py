@@ -23,9 +23,10 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from tae.enhancers.base import Enhancer, load_state_strict, register
+from tae.enhancers.base import Enhancer, register
 from tae.losses.smoothness import edge_aware_smoothness
 from tae.losses.zero_reference import total_variation_loss
+from tae.nn.checkpoints import load_state_strict
 
 IEM_GENOTYPE = ("skip_connect", "resconv_1x1", "resdilconv_3x3", "conv_3x3", "conv_3x3", "skip_connect", "conv_3x3")
 NRM_GENOTYPE = (

@@ -89,7 +89,7 @@ def _source_files(enhancer: Enhancer) -> list[Path]:
         for cls in type(module).__mro__:
             if cls.__module__.startswith("tae."):
                 files.add(Path(inspect.getfile(cls)))
-    from tae.models import export
+    from tae.enhancers import export
 
     files.add(Path(inspect.getfile(export)))
     return sorted(files)
@@ -155,7 +155,7 @@ class OnnxSessions:
         threads = self.intra_op_threads(threads)
         key, sessions = (height, width), self.sessions(threads)
         if key not in sessions:
-            from tae.models.export import export_onnx
+            from tae.enhancers.export import export_onnx
 
             path = self.path(height, width)
             if not path.is_file():

@@ -24,8 +24,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from tae.enhancers.base import Enhancer, load_state_strict, register
+from tae.enhancers.base import Enhancer, register
 from tae.losses.smoothness import edge_aware_smoothness
+from tae.nn.checkpoints import load_state_strict
 
 
 def _conv3x3(cin: int, cout: int) -> nn.Conv2d:

@@ -21,7 +21,6 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from tae.enhancers._dce import dce_trunk
 from tae.enhancers.base import Enhancer, register
 from tae.losses.zero_reference import (
     colour_constancy_loss,
@@ -29,6 +28,7 @@ from tae.losses.zero_reference import (
     spatial_consistency_loss,
     total_variation_loss,
 )
+from tae.nn.dce import dce_trunk
 
 CURVE_ITERATIONS = 8
 

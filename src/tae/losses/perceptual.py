@@ -26,7 +26,7 @@ from pathlib import Path
 import torch
 from torch import nn
 
-from tae.enhancers.base import load_state_strict, read_checkpoint
+from tae.nn.checkpoints import load_state_strict, read_checkpoint
 
 # torchvision ``vgg19().features``: conv widths, "M" = 2x2 max pool (37 modules, indices 0..36).
 _VGG19_CFG = (64, 64, "M", 128, 128, "M", 256, 256, 256, 256, "M", 512, 512, 512, 512, "M", 512, 512, 512, 512, "M")

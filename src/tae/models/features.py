@@ -15,8 +15,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from tae.enhancers._dce import dce_features, plain_dce_layers
-from tae.enhancers._init import official_normal_init_, seeded_construction
+from tae.nn.dce import dce_features, plain_dce_layers
+from tae.nn.init import official_normal_init_, seeded_construction
 
 
 def conv_bn_relu(cin: int, cout: int, stride: int = 1) -> nn.Sequential:

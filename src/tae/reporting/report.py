@@ -182,18 +182,31 @@ TARGET_AWARENESS_COLUMNS = (
 )
 
 
+def read_training_record(metrics_root: Path, enhancer: str) -> dict[str, Any] | None:
+    """What ``tae train`` / ``tae train-enhancer`` wrote to ``metrics_root/<enhancer>.json`` (its run,
+    variant, seed and scores); None where the pipeline did not train ``enhancer``."""
+    path = Path(metrics_root) / f"{enhancer}.json"
+    if not path.is_file():
+        return None
+    try:
+        record = json.loads(path.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path}: not a training metrics file of tae train ({exc})") from exc
+    if not isinstance(record, dict):
+        raise ValueError(f"{path}: not a training metrics file of tae train (expected a JSON object)")
+    return record
+
+
 def read_target_awareness(metrics_root: Path, enhancers: Sequence[str], split: str = "test") -> dict[str, dict[str, float]]:
     """The training diagnostics (the ``<split>`` block of ``tae train``'s ``metrics_root/<enhancer>.json``)
     of each enhancer that has them, with ``weight_max`` = the largest ``weight_max_*``."""
     out: dict[str, dict[str, float]] = {}
     for enhancer in enhancers:
-        path = metrics_root / f"{enhancer}.json"
-        if not path.is_file():
-            continue
-        try:
-            block = json.loads(path.read_text(encoding="utf-8")).get(split) or {}
-        except (json.JSONDecodeError, AttributeError) as exc:
-            raise ValueError(f"{path}: not a training metrics file of tae train ({exc})") from exc
+        record = read_training_record(metrics_root, enhancer)
+        block = (record or {}).get(split) or {}
+        if not isinstance(block, dict):
+            raise ValueError(f"{Path(metrics_root) / f'{enhancer}.json'}: not a training metrics file of tae train "
+                             f"({split!r} is not an object)")
         values = {k: float(v) for k, v in block.items() if isinstance(v, (int, float))}
         if "tag" not in values:
             continue

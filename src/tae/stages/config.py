@@ -1,11 +1,5 @@
-"""Config loading for stage entry points (the only place besides stages that touches Hydra).
-
-Three ways to run a stage, one ``run(cfg)`` behind them:
-
-* ``tae <stage> key=value group=option ...``: composes ``conf/`` with the Hydra compose API;
-* ``tae <stage> -m key=a,b ...``: a Hydra multirun through ``hydra.main`` (launchers, sweeps);
-* ``tae <stage> --params params.yaml [key=value ...]``: reads the DVC-composed ``params.yaml``
-  (what ``dvc.yaml`` stages use, so ``dvc exp run -S`` takes effect).
+"""A stage's config: ``conf/`` composed with the Hydra compose API (``compose``), or the DVC-composed
+``params.yaml`` with overrides (``load_params``); ``tae.stages.command.stage_main`` picks one.
 
 In ``--params`` mode a ``group=option`` override (e.g. ``enhancer=gamma`` in a matrix stage)
 selects, in order: the pipeline's own configured ``<group>s.<option>`` node in the params (so the
@@ -16,14 +10,11 @@ pipeline can point ``enhancers.tae.weights`` at its trained checkpoint), else th
 from __future__ import annotations
 
 import os
-import sys
-from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
-from tae.errors import ConfigError, exit_status
+from tae.errors import ConfigError
 from tae.stages._checks import check_override_types, check_params_overrides, check_ranges, checked_compose
 
 CONFIG_NAME = "config"
@@ -84,46 +75,3 @@ def load_params(path: str | Path, overrides: list[str] | None = None) -> DictCon
     OmegaConf.resolve(cfg)
     check_ranges(cfg)
     return cfg  # type: ignore[return-value]
-
-
-def stage_main(run: Callable[[DictConfig], Any], argv: list[str], prog: str) -> int:
-    """Parse a stage's arguments, build its config one of the three ways, and call ``run``; errors
-    a user can act on (and Ctrl-C) end in one line (``tae.errors.exit_status``)."""
-    return exit_status(prog, lambda: _stage_main(run, argv, prog))
-
-
-def _stage_main(run: Callable[[DictConfig], Any], argv: list[str], prog: str) -> int:
-    from tae.cli import stage_flags, stage_info_of
-
-    shown = stage_flags(stage_info_of(run), argv, prog)  # --help, --cfg, --info: print instead of running
-    if shown is not None:
-        return shown
-    if "--params" in argv:
-        i = argv.index("--params")
-        if i + 1 >= len(argv):
-            print(f"tae {prog}: --params needs a file", file=sys.stderr)
-            return 2
-        rest = argv[:i] + argv[i + 2 :]
-        run(load_params(argv[i + 1], rest))
-        return 0
-    if "-m" in argv or "--multirun" in argv:
-        import hydra
-
-        from tae.stages._resolvers import register
-
-        register()
-
-        def job(cfg: DictConfig) -> None:
-            OmegaConf.resolve(cfg)
-            check_ranges(cfg)
-            run(cfg)
-
-        saved = sys.argv
-        sys.argv = [f"tae {prog}"] + argv + [f"hydra.job.name={prog}"]
-        try:
-            hydra.main(config_path=str(config_dir()), config_name=CONFIG_NAME, version_base="1.3")(job)()
-        finally:
-            sys.argv = saved
-        return 0
-    run(compose(argv))
-    return 0

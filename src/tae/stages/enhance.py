@@ -18,7 +18,7 @@ from tae.stages._runtime import (
     raise_failures,
     split_sequences,
 )
-from tae.stages.config import stage_main
+from tae.stages.command import stage_main
 
 CONFIG_GROUPS = ("enhance", "enhancer", "dataset", "budget", "experiment", "launcher")
 EXAMPLES = (

@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import time
+import uuid
+from collections.abc import Collection
 from pathlib import Path
+from typing import Any
 
 from omegaconf import DictConfig
 
@@ -11,10 +14,15 @@ from tae.data import write_json_atomic
 from tae.evaluation import Protocol, parse_rule
 from tae.evaluation.plots import write_curve_csv
 from tae.reporting.grid import SCORES, Cell, cell_metrics, compare_grid, load_benchmarks, score_grid
-from tae.stages.config import stage_main
-from tae.tracking import stage_run
+from tae.reporting.report import read_target_awareness, read_training_record
+from tae.stages.command import stage_main
+from tae.tracking import column_keys, pipeline_folder, save_runs_view, stage_run
 
 CURVES = ("success", "precision", "norm_precision")
+# What tells the cells apart: each cell run carries them as tags and params (`tags.variant = 'ta'`).
+IDENTITY = ("benchmark", "tracker", "enhancer", "variant", "seed")
+# The columns of the saved view, after the run name.
+VIEW_METRICS = ("auc", "precision", "norm_precision", "tag", "delta_auc_pp")
 CONFIG_GROUPS = ("evaluation", "pipeline", "experiment")
 EXAMPLES = (
     "tae evaluate  # every cell of the embedded pipeline",
@@ -61,20 +69,43 @@ def run(cfg: DictConfig) -> dict[Cell, dict]:
         cells = {f"{c.tracker}/{c.enhancer}": r for c, r in scored.items() if c.benchmark == bench}
         for curve in CURVES:
             write_curve_csv(cells, plots / str(bench) / f"{curve}.csv", curve, layout="long")
-    # One MLflow run per cell (for comparing cells); each spans the scoring, which covers all cells at once.
-    for cell in sorted(scored) if cfg.get("mlflow", {}).get("enabled", True) else []:
-        with stage_run("evaluate", {"evaluation": dict(cfg.evaluation)}, _tags(cfg, cell), run_name=f"evaluate/{cell.key}",
-                       start_time=started) as run:
-            run.log_metrics({f"ope/{cell.key}/{k}": v for k, v in leaves[cell].items()})
-            run.log_artifact(metrics_dir / "details" / f"{cell.key}.json", "ope")
+    if cfg.get("mlflow", {}).get("enabled", True):
+        _log_cells(cfg, scored, leaves, metrics_dir, started)
     print(f"tae evaluate: scored {len(scored)} cells under {protocol_from(cfg).name} -> {metrics_dir / 'ope'}")
     return leaves
 
 
-def _tags(cfg: DictConfig, cell: Cell) -> dict[str, str]:
-    variant = cfg.get("enhancers", {}).get(cell.enhancer, {}).get("variant") if cfg.get("enhancers") else None
+def _log_cells(cfg: DictConfig, cells: Collection[Cell], leaves: dict[Cell, dict], metrics_dir: Path, started: int) -> None:
+    """One MLflow run per cell (``<benchmark>/<tracker>/<enhancer>``), each spanning the scoring (which
+    covers all cells at once): the cell's scores and Δs under their plain names (``auc``, ...; one
+    column of the runs table each) and its enhancer's target-aware gain (``tag``), where it was
+    trained here; then the saved view "<pipeline>: cells by AUC" of this evaluation's runs."""
+    evaluation = uuid.uuid4().hex[:12]
+    enhancers = sorted({cell.enhancer for cell in cells})
+    records = {name: read_training_record(metrics_dir / "train", name) for name in enhancers}
+    gains = read_target_awareness(metrics_dir / "train", enhancers)
+    for cell in sorted(cells):
+        identity = cell_identity(cfg, cell, records[cell.enhancer])
+        with stage_run("evaluate", {**identity, "evaluation": dict(cfg.evaluation)},
+                       {**identity, "tae.evaluation": evaluation}, run_name=cell.key, start_time=started) as run:
+            run.log_metrics({**leaves[cell], "tag": gains.get(cell.enhancer, {}).get("tag")})
+            run.log_artifact(metrics_dir / "details" / f"{cell.key}.json", "ope")
+    folder = pipeline_folder()
+    label = "study" if folder == "." else Path(folder).name
+    address = save_runs_view(label, f"{label}: cells by AUC (last tae evaluate)", f"tags.`tae.evaluation` = '{evaluation}'",
+                             column_keys(tags=IDENTITY, metrics=VIEW_METRICS), column_keys(metrics=["auc"])[0])
+    print(f"tae evaluate: the cells side by side in `mlflow ui`: {address}")
+
+
+def cell_identity(cfg: DictConfig, cell: Cell, record: dict[str, Any] | None) -> dict[str, str]:
+    """``IDENTITY`` of a cell. ``variant``: what ``tae train`` recorded for its enhancer (``baseline``,
+    ``ta``, ``ta_mc`` for Table 3's rows), else the enhancer config's ``variant``, else its name.
+    ``seed``: the seed its enhancer was trained with, else the study's ``seed``."""
+    options = (cfg.get("enhancers") or {}).get(cell.enhancer) or {}
+    variant = (record or {}).get("variant") or options.get("variant") or cell.enhancer
+    seed = (record or {}).get("seed", cfg.get("seed"))
     return {"benchmark": cell.benchmark, "tracker": cell.tracker, "enhancer": cell.enhancer,
-            "variant": str(variant or cell.enhancer)}
+            "variant": str(variant), "seed": str(seed)}
 
 
 def main(argv: list[str]) -> int:

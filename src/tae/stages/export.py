@@ -18,7 +18,7 @@ def run(cfg: DictConfig) -> float | None:
     """Write ``export.output`` from ``export.checkpoint`` (model options from ``cfg.model``)."""
     import torch
 
-    from tae.models.export import export_onnx, onnx_max_error
+    from tae.enhancers.export import export_onnx, onnx_max_error
 
     ecfg = cfg.export
     model_cfg = OmegaConf.merge(cfg.model, {"weights": ecfg.checkpoint})
@@ -36,6 +36,6 @@ def run(cfg: DictConfig) -> float | None:
 
 
 def main(argv: list[str]) -> int:
-    from tae.stages.config import stage_main
+    from tae.stages.command import stage_main
 
     return stage_main(run, argv, "export")

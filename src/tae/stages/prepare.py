@@ -16,7 +16,7 @@ from tae.data.readers import ReadReport, collect_report, read_benchmark
 from tae.data.sequence import Benchmark
 from tae.errors import DataFormatError
 from tae.stages._runtime import mlflow_stage
-from tae.stages.config import stage_main
+from tae.stages.command import stage_main
 
 CONFIG_GROUPS = ("dataset", "budget", "experiment")
 EXAMPLES = (

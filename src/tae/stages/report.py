@@ -24,7 +24,7 @@ from tae.reporting.report import (
     table_csv,
     target_awareness_table,
 )
-from tae.stages.config import stage_main
+from tae.stages.command import stage_main
 from tae.stages.evaluate import score_pipeline
 from tae.tracking import stage_run
 

@@ -21,7 +21,7 @@ from tae.stages._runtime import (
     raise_failures,
     split_sequences,
 )
-from tae.stages.config import stage_main
+from tae.stages.command import stage_main
 from tae.trackers.runner import TrackJob, TrackOutcome, run_tracking
 
 MODES = ("offline", "online", "auto")

@@ -137,7 +137,8 @@ def train_model(
     if split_metrics and split_metrics.metrics:
         result[split_metrics.prefix] = split_metrics.metrics
     if rank_zero_only.rank == 0:  # under ddp every rank runs this stage; under ddp_spawn only rank 0 returns
-        write_json_atomic(tcfg.metrics_file, {"run": tcfg.run_name, "enhancer": enhancer.name, "variant": variant, **result})
+        write_json_atomic(tcfg.metrics_file, {"run": tcfg.run_name, "enhancer": enhancer.name, "variant": variant,
+                                              "seed": int(tcfg.seed), **result})
     return result
 
 
@@ -163,6 +164,6 @@ def run(cfg: DictConfig) -> dict[str, Any]:
 
 
 def main(argv: list[str]) -> int:
-    from tae.stages.config import stage_main
+    from tae.stages.command import stage_main
 
     return stage_main(run, argv, "train")

@@ -28,7 +28,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from tae.enhancers.base import CheckpointError, load_state_strict, read_checkpoint
+from tae.nn.checkpoints import CheckpointError, load_state_strict, read_checkpoint
 from tae.trackers.base import TRACKERS, Hook, Tracker
 
 ColourOrder = Literal["rgb", "bgr"]

@@ -16,7 +16,7 @@ import torch
 from lightning.fabric.plugins.io.torch_io import TorchCheckpointIO
 
 from tae.atomic import replacing
-from tae.enhancers.base import CheckpointError, load_checkpoint_file
+from tae.nn.checkpoints import CheckpointError, load_checkpoint_file
 
 LIGHTNING_KEYS = ("state_dict", "epoch", "global_step")
 
