@@ -104,9 +104,8 @@ def test_the_saved_view_lists_this_evaluation_s_cells_by_auc(evaluated, capsys):
     assert view["name"].startswith("study: cells by AUC") and isinstance(view["createdAt"], int)
     assert {k: view[k] for k in state} == state, "the same state where MLflow < 3.18 reads a shared view"
     assert state["orderByKey"] == "metrics.`auc`" and state["orderByAsc"] is False
-    assert state["selectedColumns"][:5] == ["tags.`benchmark`", "tags.`tracker`", "tags.`enhancer`", "tags.`variant`",
-                                            "tags.`seed`"]
-    assert "metrics.`auc`" in state["selectedColumns"] and "metrics.`tag`" in state["selectedColumns"]
+    assert state["selectedColumns"] == ["tags.`seed`", "tags.`variant`", "metrics.`auc`", "metrics.`norm_precision`",
+                                        "metrics.`precision`", "metrics.`tag`"]
     found = client.search_runs([experiment.experiment_id], state["searchFilter"], order_by=["metrics.auc DESC"])
     by_auc = sorted(leaves, key=lambda c: -leaves[c]["auc"])
     assert [r.info.run_name for r in found] == [c.key for c in by_auc]

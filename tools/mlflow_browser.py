@@ -35,7 +35,7 @@ from typing import Any
 CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                   "--disable-background-networking", "--disable-component-update", "--disable-sync",
                   "--disable-default-apps", "--disable-extensions", "--hide-scrollbars", "--mute-audio")
-SIZE = (1600, 900)
+SIZE = (1920, 1080)
 
 
 def find_chromium() -> str | None:
@@ -148,26 +148,31 @@ class Page:
                 raise TimeoutError(f"not on the page after {timeout:.0f} s: {missing}\n--- page text ---\n{shown[:4000]}")
             time.sleep(0.5)
 
-    def click(self, text: str, timeout: float = 60.0) -> None:
-        """Click, as a mouse does (move, press, release at its centre), the innermost visible element
-        whose own text is ``text``; waits for it to appear."""
-        find = f"""(() => {{
+    def locate(self, text: str) -> list[tuple[float, float]]:
+        """Centres (x, y, in page pixels) of the innermost visible elements whose text is ``text``,
+        top to bottom."""
+        script = f"""(() => {{
             const wanted = {json.dumps(text)};
             const all = [...document.querySelectorAll('body *')].filter(e => {{
                 const r = e.getBoundingClientRect();
                 return r.width > 0 && r.height > 0 && (e.innerText || '').trim() === wanted;
             }});
-            const inner = all.filter(e => !all.some(o => o !== e && e.contains(o)));
-            if (!inner.length) return null;
-            const r = inner[0].getBoundingClientRect();
-            return [r.x + r.width / 2, r.y + r.height / 2];
+            return all.filter(e => !all.some(o => o !== e && e.contains(o))).map(e => {{
+                const r = e.getBoundingClientRect();
+                return [r.x + r.width / 2, r.y + r.height / 2];
+            }});
         }})()"""
+        return sorted(((x, y) for x, y in self.evaluate(script)), key=lambda point: (point[1], point[0]))
+
+    def click(self, text: str, timeout: float = 60.0) -> None:
+        """Click, as a mouse does (move, press, release at its centre), the topmost visible element
+        whose own text is ``text``; waits for it to appear."""
         deadline = time.monotonic() + timeout
-        while (point := self.evaluate(find)) is None:
+        while not (found := self.locate(text)):
             if time.monotonic() > deadline:
                 raise TimeoutError(f"nothing to click that reads {text!r}\n--- page text ---\n{self.text()[:4000]}")
             time.sleep(0.5)
-        x, y = point
+        x, y = found[0]
         self.send("Input.dispatchMouseEvent", type="mouseMoved", x=x, y=y)
         for kind in ("mousePressed", "mouseReleased"):
             self.send("Input.dispatchMouseEvent", type=kind, x=x, y=y, button="left", buttons=1, clickCount=1)

@@ -21,8 +21,10 @@ from tae.tracking import column_keys, pipeline_folder, save_runs_view, stage_run
 CURVES = ("success", "precision", "norm_precision")
 # What tells the cells apart: each cell run carries them as tags and params (`tags.variant = 'ta'`).
 IDENTITY = ("benchmark", "tracker", "enhancer", "variant", "seed")
-# The columns of the saved view, after the run name.
-VIEW_METRICS = ("auc", "precision", "norm_precision", "tag", "delta_auc_pp")
+# The saved view's columns beside the run name (which names the cell): MLflow lists a view's
+# metrics, then its tags, each in alphabetical order.
+VIEW_METRICS = ("auc", "norm_precision", "precision", "tag")
+VIEW_TAGS = ("seed", "variant")
 CONFIG_GROUPS = ("evaluation", "pipeline", "experiment")
 EXAMPLES = (
     "tae evaluate  # every cell of the embedded pipeline",
@@ -93,7 +95,7 @@ def _log_cells(cfg: DictConfig, cells: Collection[Cell], leaves: dict[Cell, dict
     folder = pipeline_folder()
     label = "study" if folder == "." else Path(folder).name
     address = save_runs_view(label, f"{label}: cells by AUC (last tae evaluate)", f"tags.`tae.evaluation` = '{evaluation}'",
-                             column_keys(tags=IDENTITY, metrics=VIEW_METRICS), column_keys(metrics=["auc"])[0])
+                             column_keys(tags=VIEW_TAGS, metrics=VIEW_METRICS), column_keys(metrics=["auc"])[0])
     print(f"tae evaluate: the cells side by side in `mlflow ui`: {address}")
 
 

@@ -1,0 +1,97 @@
+"""MLflow's UI in a real browser, as a person uses it: after `dvc repro` of `pipelines/table3` (tiny
+budget), the address `tae evaluate` prints (the one docs/how-to/mlflow.md gives) shows Table 3's
+rows with their AUC, best first, and a person who opens `mlflow ui` reaches the same table in three
+clicks once the browser is on MLflow's model-training pages.
+
+Headless Chromium (Debian's `chromium`) over the DevTools protocol, `mlflow server` on 127.0.0.1.
+`tools/browser_test.sh` installs Chromium and runs this file.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from test_pipeline_run import _env, _run, copy_repository
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+from mlflow_browser import chromium, experiment_id, find_chromium, mlflow_ui  # noqa: E402
+
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.skipif(find_chromium() is None, reason="no chromium on PATH: `apt-get install chromium`, or run "
+                                                        "tools/browser_test.sh, which installs it and runs this test"),
+]
+ROWS = {"tae_baseline": "baseline", "tae_ta": "ta", "tae": "ta_mc"}  # Table 3: Baseline, +TA, +TA+MC
+VIEW = "table3: cells by AUC (last tae evaluate)"
+
+
+@pytest.fixture(scope="module")
+def table3(tmp_path_factory):
+    """The Table 3 pipeline on NightSynth at the tiny budget, run by `dvc repro` in its folder; the
+    repository, the address `tae evaluate` printed and each cell's AUC (`metrics/ope`)."""
+    repo = copy_repository(tmp_path_factory.mktemp("study") / "repo")
+    env = _env(repo)
+    _run([sys.executable, "-m", "tae.cli", "compose", "--pipeline", "pipelines/table3", "budget=tiny"], repo, env)
+    out = _run(["dvc", "repro"], repo / "pipelines" / "table3", env, timeout=3600).stdout
+    printed = re.findall(r"tae evaluate: the cells side by side in `mlflow ui`: (\S+)", out)
+    assert printed, out[-3000:]
+    scores = repo / "pipelines" / "table3" / "metrics" / "ope" / "synth" / "csrt"
+    auc = {f"synth/csrt/{p.stem}": json.loads(p.read_text())["auc"] for p in scores.glob("*.json")}
+    assert set(auc) == {f"synth/csrt/{e}" for e in (*ROWS, "none")}
+    return repo, printed[-1], auc
+
+
+def _shown(value: float) -> str:
+    """A number as the UI writes it (JavaScript's shortest round-trip form: 0.5, 0, 0.2988095238095238)."""
+    text = repr(float(value))
+    return text[:-2] if text.endswith(".0") else text
+
+
+def _assert_rows_by_auc(page, auc: dict[str, float], timeout: float = 60.0) -> None:
+    """Every cell is a row holding its AUC, and the rows run from the best AUC down (waiting for the
+    table to settle: it may draw the rows of the previous sort first)."""
+    page.wait_for_text(*auc, *(_shown(v) for v in auc.values()), "4 matching runs")
+    deadline = time.monotonic() + timeout
+    while True:
+        rows = {name: page.locate(name) for name in auc}
+        assert all(len(found) == 1 for found in rows.values()), f"not one row per cell: {rows}"
+        tops = {name: found[0][1] for name, found in rows.items()}
+        order = sorted(tops, key=tops.get)
+        if [auc[name] for name in order] == sorted(auc.values(), reverse=True) or time.monotonic() > deadline:
+            break
+        time.sleep(0.5)
+    assert [auc[name] for name in order] == sorted(auc.values(), reverse=True), f"rows top to bottom: {order}, {auc}"
+    for name, top in tops.items():
+        assert any(abs(y - top) < 4 for _, y in page.locate(_shown(auc[name]))), f"{name}: AUC {_shown(auc[name])} not on its row"
+    for variant in ROWS.values():
+        assert page.locate(variant), f"variant {variant} not shown"
+
+
+def test_the_printed_address_shows_table3_by_auc(table3):
+    repo, printed, auc = table3
+    with mlflow_ui(repo / "mlflow.db") as base, chromium() as page:
+        page.goto(printed.replace("http://127.0.0.1:5000", base))
+        _assert_rows_by_auc(page, auc)
+        assert VIEW in page.text()
+
+
+def test_three_clicks_from_mlflow_ui_reach_the_comparison(table3):
+    """A first visit: MLflow 3.18 opens an experiment on its GenAI pages until the browser is switched
+    to "Model training" (it remembers the choice); from then on: tae, Views, the view."""
+    repo, _, auc = table3
+    with mlflow_ui(repo / "mlflow.db") as base, chromium() as page:
+        page.goto(f"{base}/")
+        page.wait_for_text("Recent Experiments", "tae")
+        page.click("Model training")  # once per browser
+        page.goto(f"{base}/")
+        page.wait_for_text("Recent Experiments")
+        for click in ("tae", "Views", VIEW):
+            page.click(click)
+        _assert_rows_by_auc(page, auc)
+        assert experiment_id(repo / "mlflow.db") in page.evaluate("location.href")
