@@ -43,6 +43,8 @@ nav:
   - Running the study: pipeline.md
   - Reproducing the paper: paper.md
   - Command line: cli.md
+  - How-to:
+      - Comparing runs in MLflow: how-to/mlflow.md
   - Data:
       - Benchmarks and readers: benchmarks.md
       - NightSynth: nightsynth.md

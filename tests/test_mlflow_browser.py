@@ -73,23 +73,30 @@ def _assert_rows_by_auc(page, auc: dict[str, float], timeout: float = 60.0) -> N
         assert page.locate(variant), f"variant {variant} not shown"
 
 
-def test_the_printed_address_shows_table3_by_auc(table3):
-    repo, printed, auc = table3
-    with mlflow_ui(repo / "mlflow.db") as base, chromium() as page:
-        page.goto(printed.replace("http://127.0.0.1:5000", base))
+@pytest.fixture(scope="module")
+def server(table3):
+    """`mlflow server` over the study's database (read only here), for every test of the module."""
+    with mlflow_ui(table3[0] / "mlflow.db") as base:
+        yield base
+
+
+def test_the_printed_address_shows_table3_by_auc(table3, server):
+    _, printed, auc = table3
+    with chromium() as page:  # a fresh profile: what a first visit sees
+        page.goto(printed.replace("http://127.0.0.1:5000", server))
         _assert_rows_by_auc(page, auc)
         assert VIEW in page.text()
 
 
-def test_three_clicks_from_mlflow_ui_reach_the_comparison(table3):
+def test_three_clicks_from_mlflow_ui_reach_the_comparison(table3, server):
     """A first visit: MLflow 3.18 opens an experiment on its GenAI pages until the browser is switched
     to "Model training" (it remembers the choice); from then on: tae, Views, the view."""
     repo, _, auc = table3
-    with mlflow_ui(repo / "mlflow.db") as base, chromium() as page:
-        page.goto(f"{base}/")
+    with chromium() as page:
+        page.goto(f"{server}/")
         page.wait_for_text("Recent Experiments", "tae")
         page.click("Model training")  # once per browser
-        page.goto(f"{base}/")
+        page.goto(f"{server}/")
         page.wait_for_text("Recent Experiments")
         for click in ("tae", "Views", VIEW):
             page.click(click)

@@ -125,11 +125,36 @@ def test_mlflow_has_every_stage_and_metric(tiny_study):
     stages = {r.data.tags.get("dvc_stage", "").split("@")[0] for r in children}
     assert {"train", "train_enhancer", "evaluate", "report"} <= stages, stages
     metrics = {k for r in children for k in r.data.metrics}
-    for key in ("ope/synth/kcf/tae/auc", "ope/synth/mosse/none/norm_precision", "ope/synth/kcf/gamma/delta_auc_pp"):
-        assert key in metrics
     assert any(k.startswith("train/") for k in metrics) and any(k.startswith("val/") for k in metrics)
     tagged = [r for r in children if r.data.tags.get("enhancer") == "tae" and r.data.tags.get("tracker") == "kcf"]
     assert tagged and all(r.data.tags.get("benchmark") == "synth" and r.data.tags.get("git_sha") for r in tagged)
+    cells = {r.info.run_name: r for r in children if r.data.tags.get("dvc_stage") == "evaluate"}
+    assert sorted(cells) == [f"synth/{t}/{e}" for t in ("kcf", "mosse") for e in ("gamma", "none", "tae")]
+    for name, run in cells.items():
+        scores = json.loads((repo / "metrics" / "ope" / f"{name}.json").read_text())
+        assert {k: run.data.metrics[k] for k in scores} == scores  # the numbers `dvc metrics show` lists
+    trained = cells["synth/kcf/tae"].data
+    record = json.loads((repo / "metrics" / "train" / "tae.json").read_text())
+    assert trained.metrics["tag"] == record["test"]["tag"] and "delta_auc_pp" in trained.metrics
+    assert trained.tags["variant"] == trained.params["variant"] == "ta_mc" and trained.tags["seed"] == str(record["seed"])
+
+
+def test_the_printed_view_lists_the_cells_by_auc(tiny_study):
+    """`tae evaluate` prints the address of the saved view `study`: the cells it scored, best AUC first."""
+    from mlflow.tracking import MlflowClient
+
+    from tae.tracking import view_address
+
+    repo, first, _, _ = tiny_study
+    client = MlflowClient(tracking_uri=f"sqlite:///{repo}/mlflow.db")
+    experiment = client.get_experiment_by_name("tae")
+    assert experiment.tags["mlflow.experimentKind"] == "custom_model_development"
+    assert f"the cells side by side in `mlflow ui`: {view_address(experiment.experiment_id, 'study')}" in first.stdout
+    state = json.loads(json.loads(experiment.tags["mlflow.sharedViewState.study"])["state"])
+    found = client.search_runs([experiment.experiment_id], state["searchFilter"], order_by=["metrics.auc DESC"])
+    assert sorted(r.info.run_name for r in found) == [f"synth/{t}/{e}" for t in ("kcf", "mosse") for e in ("gamma", "none", "tae")]
+    scores = [json.loads((repo / "metrics" / "ope" / f"{r.info.run_name}.json").read_text())["auc"] for r in found]
+    assert scores == sorted(scores, reverse=True)
 
 
 @pytest.mark.slow
