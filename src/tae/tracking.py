@@ -107,7 +107,8 @@ def save_runs_view(key: str, name: str, search_filter: str, columns: Iterable[st
     and opens from ``?viewStateShareKey=<key>``; saving ``key`` again replaces the view. The value
     is the named envelope of MLflow >= 3.18 (``name``, ``createdAt``, ``state`` as plain JSON) with
     the same state also at its top level, where earlier versions read a shared view. Returns the
-    address that opens the view (``UI_ADDRESS``, the runs tab, model-training pages)."""
+    address that opens the view: on the tracking server when ``uri`` is one, else on ``mlflow ui``'s
+    default ``UI_ADDRESS``."""
     from mlflow.tracking import MlflowClient
 
     uri = uri or tracking_uri()
@@ -121,7 +122,7 @@ def save_runs_view(key: str, name: str, search_filter: str, columns: Iterable[st
     }
     envelope = {"name": name, "createdAt": int(time.time() * 1000), "state": json.dumps(state), **state}
     MlflowClient(tracking_uri=uri).set_experiment_tag(experiment_id, SAVED_VIEW_TAG_PREFIX + key, json.dumps(envelope))
-    return view_address(experiment_id, key)
+    return view_address(experiment_id, key, uri.rstrip("/") if uri.startswith(("http://", "https://")) else UI_ADDRESS)
 
 
 def view_address(experiment_id: str, key: str, base: str = UI_ADDRESS) -> str:

@@ -19,8 +19,6 @@ from tae.stages.command import stage_main
 from tae.tracking import column_keys, pipeline_folder, save_runs_view, stage_run
 
 CURVES = ("success", "precision", "norm_precision")
-# What tells the cells apart: each cell run carries them as tags and params (`tags.variant = 'ta'`).
-IDENTITY = ("benchmark", "tracker", "enhancer", "variant", "seed")
 # The saved view's columns beside the run name (which names the cell): MLflow lists a view's
 # metrics, then its tags, each in alphabetical order.
 VIEW_METRICS = ("auc", "norm_precision", "precision", "tag")
@@ -100,9 +98,11 @@ def _log_cells(cfg: DictConfig, cells: Collection[Cell], leaves: dict[Cell, dict
 
 
 def cell_identity(cfg: DictConfig, cell: Cell, record: dict[str, Any] | None) -> dict[str, str]:
-    """``IDENTITY`` of a cell. ``variant``: what ``tae train`` recorded for its enhancer (``baseline``,
-    ``ta``, ``ta_mc`` for Table 3's rows), else the enhancer config's ``variant``, else its name.
-    ``seed``: the seed its enhancer was trained with, else the study's ``seed``."""
+    """What tells a cell's run from the others (its tags and params: ``tags.variant = 'ta'``):
+    ``benchmark``, ``tracker``, ``enhancer``, ``variant`` and ``seed``. ``variant``: what ``tae train``
+    recorded for its enhancer (``baseline``, ``ta``, ``ta_mc`` for Table 3's rows), else the enhancer
+    config's ``variant``, else its name. ``seed``: the seed its enhancer was trained with, else the
+    study's ``seed``."""
     options = (cfg.get("enhancers") or {}).get(cell.enhancer) or {}
     variant = (record or {}).get("variant") or options.get("variant") or cell.enhancer
     seed = (record or {}).get("seed", cfg.get("seed"))
