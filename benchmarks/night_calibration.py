@@ -3,7 +3,7 @@
     OMP_NUM_THREADS=1 PYTHONPATH=src python benchmarks/night_calibration.py [--preset default] [--seed 0]
         [--stills ../shared/data/night_frames] [--stills-preset default] [--stills-set key=value ...] [--trackers kcf csrt mosse]
         [--enhancers none gamma clahe zero_dce_pp tae] [--params params.yaml] [--n-jobs 2]
-        [--work-dir DIR] [--synth-root DIR] [--set key=value ...] [--image docs/night_calibration.jpg]
+        [--work-dir DIR] [--synth-root DIR] [--set key=value ...] [--image docs/assets/night_calibration.jpg]
 
 Generates NightSynth ``--preset`` (``--set`` overrides preset fields, e.g. ``--set n_train=0``) and the
 ``stills`` benchmark of ``--stills`` (CSV ``boxes.csv``; ``--stills-set`` overrides its preset fields,

@@ -1,7 +1,7 @@
 """NightSynth generation speed and night statistics per preset, next to real night UAV frames.
 
     OMP_NUM_THREADS=1 PYTHONPATH=src python benchmarks/nightsynth_stats.py [--presets tiny default] [--large]
-        [--n-jobs 2] [--real ../shared/data/night_frames] [--image docs/nightsynth.png]
+        [--n-jobs 2] [--real ../shared/data/night_frames] [--image docs/assets/nightsynth.png]
 
 Prints frames/s (night frames per wall-clock second; each frame also writes its clean, second
 night and light-map images) and the luma statistics of reference/datasets.md §5: mean-luma

@@ -10,7 +10,7 @@ v4r) per tracker, and the raw frames' AUC once as the reference.
 Run (after ``tae prepare dataset=synth``):
 ``OMP_NUM_THREADS=1 PYTHONPATH=src:benchmarks python benchmarks/tae_candidates.py [--budget cpu]
 [--only name ...] [--setting 'name=override override ...'] [--track kcf ...] [--json out.json]``.
-Without ``--setting`` it runs the rows of docs/tae.md's ablation table (``SETTINGS``).
+Without ``--setting`` it runs the rows of the table of docs/measurements/tae-ablation.md (``SETTINGS``).
 """
 
 from __future__ import annotations

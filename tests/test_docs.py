@@ -17,6 +17,7 @@ from conftest import REPO_ROOT
 DOCS = REPO_ROOT / "docs"
 README = REPO_ROOT / "README.md"
 README_MAX_BYTES = 15_000
+REFERENCE_MAX_BYTES = 12_000  # a reference page fits a few screens
 SETUP_COMMAND = re.compile(r"pip install torch==\S+ && pip install -e \"\.\[[a-z,]+\]\"")
 LINK = re.compile(r"\]\(([^)\s]+)\)")
 
@@ -54,6 +55,14 @@ def test_mkdocs_build_strict(tmp_path: Path) -> None:
         assert (tmp_path / "site" / page).is_file(), page
     # The API pages are generated from the docstrings, not empty shells.
     assert "evaluate_folder" in (tmp_path / "site" / "api/evaluation/index.html").read_text(encoding="utf-8")
+    # Every page works offline: no script, stylesheet or font from the web; KaTeX is served by the site.
+    for page in (tmp_path / "site").rglob("*.html"):
+        html = page.read_text(encoding="utf-8")
+        remote = re.findall(r'<(?:script|link)[^>]*(?:src|href)="(?:https?:)?//[^"]*"', html)
+        assert not remote, f"{page.relative_to(tmp_path / 'site')} loads {remote}"
+    index = (tmp_path / "site" / "index.html").read_text(encoding="utf-8")
+    for asset in ("assets/katex/katex.min.js", "assets/katex/katex.min.css", "assets/math.js"):
+        assert asset in index and (tmp_path / "site" / asset).is_file(), asset
 
 
 def test_every_docs_page_is_in_the_nav() -> None:
@@ -62,6 +71,13 @@ def test_every_docs_page_is_in_the_nav() -> None:
     pages = {p.relative_to(DOCS).as_posix() for p in DOCS.rglob("*.md")}
     assert pages - in_nav == set(), "pages missing from mkdocs.yml's nav"
     assert in_nav - pages == set(), "nav entries without a page"
+
+
+def test_reference_pages_fit_a_few_screens() -> None:
+    sizes = {p.name: len(p.read_bytes()) for p in (DOCS / "reference").glob("*.md")}
+    assert len(sizes) >= 10, sorted(sizes)
+    too_long = {name: size for name, size in sizes.items() if size > REFERENCE_MAX_BYTES}
+    assert not too_long, f"reference pages over {REFERENCE_MAX_BYTES} bytes (split them): {too_long}"
 
 
 def test_readme_is_short_and_its_links_resolve() -> None:

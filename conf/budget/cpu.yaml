@@ -3,7 +3,7 @@
 # `budget=paper` restores the paper's settings.
 train:
   # 16 x 96 crops at batch 4: 384 optimiser steps; the objectness IoU on the test crops is 0.18 at
-  # 96 steps, 0.26 at 384 and no higher at 768 or 1,152 (benchmarks/tae_candidates.py, docs/tae.md)
+  # 96 steps, 0.26 at 384 and no higher at 768 or 1,152 (benchmarks/tae_candidates.py, docs/measurements/tae-ablation.md)
   epochs: 16
   batch_size: 4
   num_workers: 0

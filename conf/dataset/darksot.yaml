@@ -1,6 +1,6 @@
 # DarkSOT (Fu0511/DarkSOT-Dataset): 268 sequences (192 train / 76 test), 9 classes, 12 attributes.
 # Its archive layout is NOT published, so every on-disk fact below is an option: adjust it to the
-# extracted archive (README, "Benchmarks and `tae prepare`"). Patterns are relative to `root`, with
+# extracted archive (docs/reference/benchmarks.md, "DarkSOT"). Patterns are relative to `root`, with
 # {seq} (the sequence name), optionally {split} (a split folder) and glob * elsewhere.
 name: darksot
 format: darksot

@@ -1,4 +1,4 @@
-# stills: OPE sequences made from annotated still night photos (tae.data.stills; docs/stills.md).
+# stills: OPE sequences made from annotated still night photos (tae.data.stills; docs/reference/stills.md).
 # `root` is the folder of still images; the sequences are written under `output` (UAVDark135 layout).
 # Default: the 20 real DarkTrack2021 night frames of ../shared/data/night_frames (not in the repository).
 name: stills

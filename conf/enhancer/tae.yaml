@@ -1,10 +1,10 @@
-# TAE (paper §2; architecture choices in docs/tae.md). weights: a `tae train` checkpoint,
+# TAE (paper §2; docs/reference/tae.md, choices in docs/explanation/tae-design.md). weights: a `tae train` checkpoint,
 # e.g. models/tae/last.ckpt. Table 3 switches: Baseline = target_aware false + multi_curve false,
 # +TA = target_aware only, +TA+MC = both (the full TAE). conf/model/tae.yaml (training) reuses this file.
 _target_: tae.enhancers.load_enhancer
 name: tae
 weights: null
-# highlightnet: F = HighlightNet's range-mask trunk (docs/tae.md; Baseline = HighlightNet itself);
+# highlightnet: F = HighlightNet's range-mask trunk (docs/reference/tae.md; Baseline = HighlightNet itself);
 # unet: the 228k-parameter U-Net/FPN (conf/model/tae_unet.yaml restores that model as first built)
 backbone: highlightnet
 target_aware: true
@@ -41,12 +41,12 @@ lambda_spa: 0.0      # not in the paper's loss; off
 exp_patch: 16
 exp_level: 0.6
 tv_on: mask          # mask | gamma_map | output
-# Our choice where the paper is silent (docs/tae.md, tae.enhancers.tae docstring):
+# Our choice where the paper is silent (docs/explanation/tae-design.md, tae.enhancers.tae docstring):
 # objectness: M = O ⊙ f_CNN(concat(O, F)) with O detached, so M ≤ O;
 # none: the paper's literal M = f_CNN(concat(O, F)), which the paper's loss drives to M = 1 everywhere
-# (NightSynth, budget=cpu: M in/out 1.00/1.00, docs/tae.md). Ignored without target_aware.
+# (NightSynth, budget=cpu: M in/out 1.00/1.00, docs/measurements/tae-ablation.md). Ignored without target_aware.
 mask_gating: objectness
-# mask_weighted: Y = I + M ⊙ (Σ_k w_k C_k(I) − I) (our reading of Eq. 8, docs/tae.md);
+# mask_weighted: Y = I + M ⊙ (Σ_k w_k C_k(I) − I) (our reading of Eq. 8, docs/explanation/tae-design.md);
 # weighted_sum: the paper's literal Y = Σ_k w_k C_k(I) (with mask_gating none: literal Eq. 4 and 8)
 fusion: mask_weighted
 objectness_prior: 0.01    # objectness head's last bias = logit(0.01) (RetinaNet prior init); null: PyTorch default

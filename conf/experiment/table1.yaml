@@ -8,7 +8,7 @@
 #     trackers.siamapn_pp.weights=/w/general++.pth trackers.prl.weights=/w/best.pth \
 #     trackers.ostrack.weights=/w/OSTrack_ep0300.pth.tar trackers.ortrack.weights=/w/ORTrack_ep0300.pth.tar
 # track.mode=auto enhances their template and search crops online (the vision4robotics integration
-# point) and reads the offline-enhanced frames for the OpenCV trackers (docs/trackers.md, "Deep trackers").
+# point) and reads the offline-enhanced frames for the OpenCV trackers (docs/reference/deep-trackers.md).
 track:
   mode: auto
 

@@ -1,5 +1,5 @@
 # AVTrack-DeiT (wuyou3474/AVTrack, DeiT-Tiny with adaptive blocks), ported in tae.trackers.avtrack.
-# weights: the authors' AVTrack_ep0300.pth.tar (not shipped; docs/trackers.md, "OSTrack family").
+# weights: the authors' AVTrack_ep0300.pth.tar (not shipped; docs/reference/ostrack-family.md).
 _target_: tae.trackers.make_tracker
 name: avtrack
 weights: null          # path to AVTrack_ep0300.pth.tar of deit_tiny_patch16_224

@@ -1,5 +1,5 @@
 # LPAT (vision4robotics/LPAT; the paper's "LAPT"), ported in tae.trackers.lpat.
-# weights: the authors' general_model.pth (not shipped; docs/trackers.md says where it is published).
+# weights: the authors' general_model.pth (not shipped; docs/reference/deep-trackers.md says where it is published).
 _target_: tae.trackers.make_tracker
 name: lpat
 weights: null            # path to general_model.pth

@@ -1,5 +1,5 @@
 # ORTrack (wuyou3474/ORTrack, DeiT-Tiny; ORTrack-D: its 6-block distilled student), ported in tae.trackers.ortrack.
-# weights: the authors' ORTrack_ep0300.pth.tar (not shipped; docs/trackers.md, "OSTrack family", also on the
+# weights: the authors' ORTrack_ep0300.pth.tar (not shipped; docs/reference/ostrack-family.md, also on the
 # missing official-output recording). Results made with the official code load through the importer instead:
 # tracker=external tracker.label=ORTrack tracker.results_dir=...
 _target_: tae.trackers.make_tracker

@@ -1,5 +1,5 @@
 # OSTrack (botaoye/OSTrack, ViT-B/16 with candidate elimination), ported in tae.trackers.ostrack.
-# weights: the authors' OSTrack_ep0300.pth.tar of the chosen config (not shipped; docs/trackers.md, "OSTrack family").
+# weights: the authors' OSTrack_ep0300.pth.tar of the chosen config (not shipped; docs/reference/ostrack-family.md).
 _target_: tae.trackers.make_tracker
 name: ostrack
 weights: null          # path to OSTrack_ep0300.pth.tar of vitb_256_mae_ce_32x4_ep300 (or of the 384 config)

@@ -1,5 +1,5 @@
 # PRL-Track (vision4robotics/PRL-Track), ported in tae.trackers.prl.
-# weights: the authors' best.pth (not shipped; docs/trackers.md says where it is published).
+# weights: the authors' best.pth (not shipped; docs/reference/deep-trackers.md says where it is published).
 _target_: tae.trackers.make_tracker
 name: prl
 weights: null            # path to best.pth

@@ -1,5 +1,5 @@
 # SiamAPN++ (vision4robotics/SiamAPN, folder SiamAPN++), ported in tae.trackers.siamapn_pp.
-# weights: the authors' general++.pth (not shipped; docs/trackers.md says where it is published).
+# weights: the authors' general++.pth (not shipped; docs/reference/deep-trackers.md says where it is published).
 _target_: tae.trackers.make_tracker
 name: siamapn_pp
 weights: null            # path to general++.pth

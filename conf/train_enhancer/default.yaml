@@ -1,4 +1,4 @@
-# `tae train-enhancer enhancer=<name>`: train a baseline with its published recipe (docs/baselines-training.md).
+# `tae train-enhancer enhancer=<name>`: train a baseline with its published recipe (docs/reference/baselines-training.md).
 # Per key, the first that applies: train_enhancer.<key> (when not null) > the enhancer's training_recipe
 # (when use_recipe) > train.<key> (the shared data, logging and resume settings of `tae train`).
 use_recipe: true           # apply the enhancer's published training recipe (training_recipe)

@@ -1,5 +1,5 @@
 # Hydra overrides this paper pipeline is composed with: `tae compose --pipeline pipelines/table1` writes params.yaml.
-# Add real-data overrides on the command line (docs/paper.md gives one command per table).
+# Add real-data overrides on the command line (docs/how-to/real-data.md gives one command per table).
 overrides:
   - experiment=table1
   - paths.code=../..

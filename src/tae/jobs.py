@@ -58,7 +58,7 @@ WAIT_POLICY = "PASSIVE"
 that waits for work sleeps instead of spinning. libgomp (torch's OpenMP) otherwise spins for a
 while at every barrier; on a machine whose cores other processes also want, the spinning thread
 takes the core from the very thread it waits for, and TAE, with dozens of element-wise ops per
-forward pass, meets a barrier after each (``docs/enhancers.md``, "Inference runtimes and threads")."""
+forward pass, meets a barrier after each (``docs/reference/runtimes.md``)."""
 
 
 def usable_cpus() -> int:
@@ -93,7 +93,7 @@ def worker_threads(n_jobs: int, requested: int | None = None, in_process: bool =
     2 passive threads took TAE's 256² crop in 0.4-0.75x the time of 1 thread at load 8-13, spinning
     ones in 3-10x (``benchmarks/tae_speed.py``). It does not always beat 1 thread: at 256² on an idle
     machine, and beside one busy loop at load ~2, 2 passive threads took 1.3-1.5x the time of 1
-    (short layers pay a sleeping thread's wake-up; ``docs/tae.md``, Speed). So the share drops to 1
+    (short layers pay a sleeping thread's wake-up; ``docs/measurements/tae-speed.md``). So the share drops to 1
     where the waiting cannot be passive: work run in this process (``in_process``) after torch was
     loaded with spinning waits (:func:`passive_waiting`). ``n_jobs`` workers never hold more
     threads than there are CPUs. Within that share the stages let the enhancer run each input

@@ -213,7 +213,7 @@ class EnhancerRuntime:
     ``threads`` is the intra-op thread count (default ``torch.get_num_threads()``). With
     ``tune_threads`` and more than 1 thread on the CPU, each input size also tries 1 thread and
     keeps whichever is faster (:class:`SizeChoice`): many small ops pay a thread wake-up each,
-    so on a small input, or beside another busy process, 1 thread can beat 2 (``docs/enhancers.md``).
+    so on a small input, or beside another busy process, 1 thread can beat 2 (``docs/reference/runtimes.md``).
     """
 
     def __init__(self, enhancer: Enhancer, runtime: Runtime = "torch", cache_dir: str | Path | None = None,

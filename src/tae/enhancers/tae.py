@@ -17,7 +17,7 @@ HighlightNet plus the TA module and the curve fusion):
 The two switches give the paper's Table 3 rows: Baseline (both off), +TA (``target_aware``), +TA+MC
 (both; the full TAE). ``lambda_loc`` is Table 4's sweep.
 
-``fusion`` (our reading where Eq. 4/8 and the stated behaviour disagree; ``docs/tae.md``):
+``fusion`` (our reading where Eq. 4/8 and the stated behaviour disagree; ``docs/explanation/tae-design.md``):
 
 * ``mask_weighted`` (default): Y = I + M ⊙ (Σ_k w_k C_k(I) − I). M weights the whole fused
   enhancement ("assigns higher enhancement weights to target regions"), so where M ≈ 0 the output
@@ -38,7 +38,7 @@ The two switches give the paper's Table 3 rows: Baseline (both off), +TA (``targ
 ``objectness_prior`` (default 0.01) initialises the objectness head's bias to logit(prior), the
 RetinaNet prior init; with PyTorch's default init the head did not learn within the CPU budget.
 ``gpp_temperature`` divides the GPP's logits (T > 1 slows the softmax's saturation);
-``gpp_max_weight`` (default 0.9) bounds any one curve's fusion weight (``docs/tae.md``: without it
+``gpp_max_weight`` (default 0.9) bounds any one curve's fusion weight (``docs/explanation/tae-design.md``: without it
 the loss drives the fusion to a single curve). ``feature_scale`` s > 1 computes F, O and M on the
 input bilinearly downscaled by s and upsamples O's logits and M back (Zero-DCE++'s ``scale_factor``
 applied to TAE's maps; not in the paper): the curves and the fusion still act at full resolution.

@@ -208,7 +208,7 @@ def target_awareness_table(spec: TableSpec, rows: Sequence[BuiltRow], labels: Ma
                            diagnostics: Mapping[str, Mapping[str, float]], fmt: str) -> str:
     """Companion table of a table's trained enhancers, one row each in table order: target-aware
     gain, background noise amplification, objectness IoU and fusion weights on the test-split crops
-    (``docs/tae.md``)."""
+    (``docs/explanation/tae-design.md``)."""
     listed = list(dict.fromkeys(c.enhancer for r in rows for c in r.cells.values() if c.enhancer in diagnostics))
     if not listed:
         return ""

@@ -17,7 +17,7 @@ import numpy as np
 
 LUMA = np.array([0.299, 0.587, 0.114], np.float32)  # BT.601, as ADTrack's illuminance test
 # Ranges of the in-camera processing drawn per sequence (CameraProcessing), set against the
-# 20 real frames (docs/nightsynth.md, "Calibration against real night").
+# 20 real frames (docs/explanation/calibration.md).
 LUMA_SIGMA = (0.8, 1.6)
 DARK_LUMA = (24.0, 48.0)
 QUALITY = (35, 70)

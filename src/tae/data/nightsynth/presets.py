@@ -47,7 +47,7 @@ class Preset:
 PRESETS: dict[str, Preset] = {
     # Unit tests: seconds.
     "tiny": Preset(n_train=2, n_test=2, min_length=20, max_length=20, width=256, height=144, texture_size=768),
-    # The embedded pipeline: 28 sequences of 50-90 frames at 480x270 (see docs/nightsynth.md).
+    # The embedded pipeline: 28 sequences of 50-90 frames at 480x270 (see docs/reference/nightsynth.md).
     "default": Preset(n_train=16, n_test=12, min_length=50, max_length=90, width=480, height=270, texture_size=1280),
     # DarkSOT's size and class mix (192/76) at 1280x720, with longer sequences and JPEG frames.
     "large": Preset(
