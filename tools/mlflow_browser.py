@@ -1,7 +1,7 @@
 """MLflow's UI as a person sees it: `mlflow server` over a study's database, headless Chromium on a page.
 
     python tools/mlflow_browser.py --db mlflow.db --view table3                  # what the view's page shows
-    python tools/mlflow_browser.py --db mlflow.db --view table3 --screenshot docs/how-to/mlflow_table3.png
+    python tools/mlflow_browser.py --db mlflow.db --view table3 --screenshot docs/assets/mlflow_table3.png
 
 ``--view`` opens the saved view ``tae evaluate`` writes (``table3`` for ``pipelines/table3``, ``study``
 for the root pipeline); ``--url`` any other page (``{base}`` stands for the server's address). The
@@ -148,14 +148,15 @@ class Page:
                 raise TimeoutError(f"not on the page after {timeout:.0f} s: {missing}\n--- page text ---\n{shown[:4000]}")
             time.sleep(0.5)
 
-    def locate(self, text: str) -> list[tuple[float, float]]:
-        """Centres (x, y, in page pixels) of the innermost visible elements whose text is ``text``,
-        top to bottom."""
+    def locate(self, text: str, label: bool = False) -> list[tuple[float, float]]:
+        """Centres (x, y, in page pixels) of the innermost visible elements whose text (with ``label``:
+        whose ``aria-label``, as on an icon button) is ``text``, top to bottom."""
+        read = "(e.getAttribute('aria-label') || '')" if label else "(e.innerText || '').trim()"
         script = f"""(() => {{
             const wanted = {json.dumps(text)};
             const all = [...document.querySelectorAll('body *')].filter(e => {{
                 const r = e.getBoundingClientRect();
-                return r.width > 0 && r.height > 0 && (e.innerText || '').trim() === wanted;
+                return r.width > 0 && r.height > 0 && {read} === wanted;
             }});
             return all.filter(e => !all.some(o => o !== e && e.contains(o))).map(e => {{
                 const r = e.getBoundingClientRect();
@@ -164,11 +165,11 @@ class Page:
         }})()"""
         return sorted(((x, y) for x, y in self.evaluate(script)), key=lambda point: (point[1], point[0]))
 
-    def click(self, text: str, timeout: float = 60.0) -> None:
+    def click(self, text: str, label: bool = False, timeout: float = 60.0) -> None:
         """Click, as a mouse does (move, press, release at its centre), the topmost visible element
-        whose own text is ``text``; waits for it to appear."""
+        whose own text (or ``aria-label``) is ``text``; waits for it to appear."""
         deadline = time.monotonic() + timeout
-        while not (found := self.locate(text)):
+        while not (found := self.locate(text, label)):
             if time.monotonic() > deadline:
                 raise TimeoutError(f"nothing to click that reads {text!r}\n--- page text ---\n{self.text()[:4000]}")
             time.sleep(0.5)
@@ -250,6 +251,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     where.add_argument("--view", help="a saved view of tae evaluate: table3, study, ...")
     where.add_argument("--url", help="a page, {base} standing for the server's address")
     parser.add_argument("--wait-for", nargs="*", default=[], help="texts to wait for before reading the page")
+    parser.add_argument("--click-label", nargs="*", default=[], help="then click these icon buttons (aria-label), "
+                        "e.g. Close: the assistant panel")
     parser.add_argument("--screenshot", type=Path, help="write the page as a PNG here")
     parser.add_argument("--size", default=f"{SIZE[0]}x{SIZE[1]}", help="window size, WxH")
     args = parser.parse_args(argv)
@@ -260,6 +263,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         url = view_address(experiment_id(args.db), args.view, base) if args.view else args.url.format(base=base)
         page.goto(url)
         shown = page.wait_for_text(*(args.wait_for or ["matching run"]))
+        for label in args.click_label:
+            page.click(label, label=True)
         time.sleep(1.0)  # let the table's last layout pass settle before the capture
         if args.screenshot:
             print(f"wrote {page.screenshot(args.screenshot)}")
