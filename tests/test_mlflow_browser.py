@@ -53,10 +53,12 @@ def _shown(value: float) -> str:
     return text[:-2] if text.endswith(".0") else text
 
 
-def _assert_rows_by_auc(page, auc: dict[str, float], timeout: float = 60.0) -> None:
-    """Every cell is a row holding its AUC, and the rows run from the best AUC down (waiting for the
-    table to settle: it may draw the rows of the previous sort first)."""
-    page.wait_for_text(*auc, *(_shown(v) for v in auc.values()), "4 matching runs")
+def assert_rows_by_auc(page, auc: dict[str, float], variants: tuple[str, ...] = tuple(ROWS.values()),
+                       timeout: float = 60.0) -> None:
+    """Every cell of ``auc`` (run name -> AUC) is a row holding its AUC, the rows run from the best
+    AUC down (waiting for the table to settle: it may draw the rows of the previous sort first), and
+    each of ``variants`` is shown."""
+    page.wait_for_text(*auc, *(_shown(v) for v in auc.values()), f"{len(auc)} matching runs")
     deadline = time.monotonic() + timeout
     while True:
         rows = {name: page.locate(name) for name in auc}
@@ -69,7 +71,7 @@ def _assert_rows_by_auc(page, auc: dict[str, float], timeout: float = 60.0) -> N
     assert [auc[name] for name in order] == sorted(auc.values(), reverse=True), f"rows top to bottom: {order}, {auc}"
     for name, top in tops.items():
         assert any(abs(y - top) < 4 for _, y in page.locate(_shown(auc[name]))), f"{name}: AUC {_shown(auc[name])} not on its row"
-    for variant in ROWS.values():
+    for variant in variants:
         assert page.locate(variant), f"variant {variant} not shown"
 
 
@@ -84,7 +86,7 @@ def test_the_printed_address_shows_table3_by_auc(table3, server):
     _, printed, auc = table3
     with chromium() as page:  # a fresh profile: what a first visit sees
         page.goto(printed.replace("http://127.0.0.1:5000", server))
-        _assert_rows_by_auc(page, auc)
+        assert_rows_by_auc(page, auc)
         assert VIEW in page.text()
 
 
@@ -100,5 +102,5 @@ def test_three_clicks_from_mlflow_ui_reach_the_comparison(table3, server):
         page.wait_for_text("Recent Experiments")
         for click in ("tae", "Views", VIEW):
             page.click(click)
-        _assert_rows_by_auc(page, auc)
+        assert_rows_by_auc(page, auc)
         assert experiment_id(repo / "mlflow.db") in page.evaluate("location.href")

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -155,6 +156,24 @@ def test_the_printed_view_lists_the_cells_by_auc(tiny_study):
     assert sorted(r.info.run_name for r in found) == [f"synth/{t}/{e}" for t in ("kcf", "mosse") for e in ("gamma", "none", "tae")]
     scores = [json.loads((repo / "metrics" / "ope" / f"{r.info.run_name}.json").read_text())["auc"] for r in found]
     assert scores == sorted(scores, reverse=True)
+
+
+@pytest.mark.skipif(shutil.which("chromium") is None, reason="no chromium on PATH (apt-get install chromium): the "
+                                                              "printed view is checked in a browser where it is")
+def test_the_printed_view_in_a_browser(tiny_study):
+    """The page a person opens from that address, in headless Chromium: every cell a row with its AUC,
+    best first (Table 3's rows and the clicks to them: tests/test_mlflow_browser.py, slow)."""
+    from test_mlflow_browser import assert_rows_by_auc, chromium, mlflow_ui  # tools/mlflow_browser.py
+
+    from tae.tracking import UI_ADDRESS
+
+    repo, first, _, _ = tiny_study
+    (address,) = re.findall(r"tae evaluate: the cells side by side in `mlflow ui`: (\S+)", first.stdout)
+    auc = {f"synth/{p.parent.name}/{p.stem}": json.loads(p.read_text())["auc"]
+           for p in (repo / "metrics" / "ope" / "synth").glob("*/*.json")}
+    with mlflow_ui(repo / "mlflow.db") as base, chromium() as page:
+        page.goto(address.replace(UI_ADDRESS, base))
+        assert_rows_by_auc(page, auc, variants=("gamma", "none", "ta_mc"))
 
 
 @pytest.mark.slow

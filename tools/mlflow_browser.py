@@ -1,7 +1,8 @@
 """MLflow's UI as a person sees it: `mlflow server` over a study's database, headless Chromium on a page.
 
     python tools/mlflow_browser.py --db mlflow.db --view table3                  # what the view's page shows
-    python tools/mlflow_browser.py --db mlflow.db --view table3 --screenshot docs/assets/mlflow_table3.png
+    python tools/mlflow_browser.py --db mlflow.db --view table3 --wait-for synth/csrt/tae_ta \
+        --click-label Close --size 1440x520 --screenshot docs/assets/mlflow_table3.png   # the docs' picture
 
 ``--view`` opens the saved view ``tae evaluate`` writes (``table3`` for ``pipelines/table3``, ``study``
 for the root pipeline); ``--url`` any other page (``{base}`` stands for the server's address). The
@@ -23,6 +24,7 @@ import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import urllib.request
 from collections.abc import Iterator, Sequence
@@ -229,7 +231,8 @@ def _devtools_port(proc: subprocess.Popen, timeout: float) -> int:
             break
         seen.append(line)
         found = re.search(r"DevTools listening on ws://127\.0\.0\.1:(\d+)/", line)
-        if found:
+        if found:  # from here on nobody reads its messages: drain them, or a full pipe stalls it
+            threading.Thread(target=proc.stderr.read, daemon=True).start()
             return int(found.group(1))
     raise RuntimeError("chromium did not start its DevTools:\n" + "".join(seen[-20:]))
 
