@@ -107,7 +107,7 @@ def _configs(group: str, names) -> dict:
 
 @pytest.mark.slow
 def test_nightsynth_default_meets_the_calibration_goals(tmp_path):
-    """The goals of docs/nightsynth.md ("Calibration against real night") on ``default``'s test split."""
+    """The goals of docs/explanation/calibration.md on ``default``'s test split."""
     test = build_benchmark(tmp_path / "synth", preset="default", n_jobs=2).split("test")
     enhancers = _configs("enhancers", ("none", "gamma", "clahe"))
     signs = (SHARED / "data" / "night_frames" / "boxes.csv").is_file()

@@ -1,5 +1,5 @@
 """Faults and bad inputs: each gives a clear error or a named warning, never a silent wrong result,
-a traceback of tae's own frames, or a file left behind (the catalogue of docs/reliability.md)."""
+a traceback of tae's own frames, or a file left behind (the catalogue of docs/reference/reliability.md)."""
 
 from __future__ import annotations
 
