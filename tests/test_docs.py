@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+import html
 import importlib.util
+import json
 import os
 import re
+import shutil
 import subprocess
 import sys
 import unicodedata
 from pathlib import Path
 
+import pytest
 import yaml
 
 from conftest import REPO_ROOT
@@ -42,27 +46,66 @@ def _anchors(markdown_file: Path) -> set[str]:
     return {_slug(re.sub(r"`", "", m.group(1))) for m in re.finditer(r"^#+\s+(.*?)\s*#*$", text, flags=re.M)}
 
 
-def test_mkdocs_build_strict(tmp_path: Path) -> None:
+@pytest.fixture(scope="module")
+def site(tmp_path_factory) -> Path:
+    """The site as `mkdocs build --strict` writes it (built once for the tests of this module)."""
     # Part of the default suite on purpose (CI installs the docs extra): a missing tool fails, not skips.
     missing = [m for m in ("mkdocs", "material", "mkdocstrings_handlers") if importlib.util.find_spec(m) is None]
     assert not missing, f'{missing} not installed: the set-up command installs them (pip install -e ".[dev,docs]")'
+    out = tmp_path_factory.mktemp("docs") / "site"
     env = {**os.environ, "NO_MKDOCS_2_WARNING": "1"}
     cmd = [sys.executable, "-m", "mkdocs", "build", "--strict", "--config-file", str(REPO_ROOT / "mkdocs.yml"),
-           "--site-dir", str(tmp_path / "site")]
+           "--site-dir", str(out)]
     proc = subprocess.run(cmd, cwd=REPO_ROOT, env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, f"mkdocs build --strict failed:\n{proc.stdout}\n{proc.stderr}"
+    return out
+
+
+def test_mkdocs_build_strict(site: Path) -> None:
     for page in ("index.html", "api/evaluation/index.html", "api/enhancers/index.html"):
-        assert (tmp_path / "site" / page).is_file(), page
+        assert (site / page).is_file(), page
     # The API pages are generated from the docstrings, not empty shells.
-    assert "evaluate_folder" in (tmp_path / "site" / "api/evaluation/index.html").read_text(encoding="utf-8")
+    assert "evaluate_folder" in (site / "api/evaluation/index.html").read_text(encoding="utf-8")
     # Every page works offline: no script, stylesheet or font from the web; KaTeX is served by the site.
-    for page in (tmp_path / "site").rglob("*.html"):
+    for page in site.rglob("*.html"):
         html = page.read_text(encoding="utf-8")
         remote = re.findall(r'<(?:script|link)[^>]*(?:src|href)="(?:https?:)?//[^"]*"', html)
-        assert not remote, f"{page.relative_to(tmp_path / 'site')} loads {remote}"
-    index = (tmp_path / "site" / "index.html").read_text(encoding="utf-8")
+        assert not remote, f"{page.relative_to(site)} loads {remote}"
+    index = (site / "index.html").read_text(encoding="utf-8")
     for asset in ("assets/katex/katex.min.js", "assets/katex/katex.min.css", "assets/math.js"):
-        assert asset in index and (tmp_path / "site" / asset).is_file(), asset
+        assert asset in index and (site / asset).is_file(), asset
+    css = (site / "assets/katex/katex.min.css").read_text(encoding="utf-8")
+    for font in re.findall(r"url\(([^)]+)\)", css):
+        assert (site / "assets/katex" / font).is_file(), f"katex.min.css names {font}, which the site lacks"
+
+
+MATH = re.compile(r'<(span|div) class="arithmatex">(.*?)</\1>', re.S)
+RENDER = """
+const katex = require(process.argv[1]);
+const items = JSON.parse(require("fs").readFileSync(0, "utf8"));
+const bad = [];
+for (const [page, tex, display] of items) {
+  try { katex.renderToString(tex, {displayMode: display, throwOnError: true}); }
+  catch (e) { bad.push(page + ": " + tex + " -> " + e.message); }
+}
+console.log(JSON.stringify(bad));
+"""
+
+
+def test_every_equation_renders_with_the_sites_katex(site: Path) -> None:
+    node = shutil.which("node")
+    if node is None:
+        pytest.skip("node is not installed (Debian's nodejs): it runs the site's KaTeX on every equation")
+    items = []
+    for page in sorted(site.rglob("*.html")):
+        for tag, body in MATH.findall(page.read_text(encoding="utf-8")):
+            tex = re.sub(r"^\\[([]|\\[)\]]$", "", html.unescape(body).strip())
+            items.append((page.relative_to(site).as_posix(), tex, tag == "div"))
+    assert len(items) >= 40, f"only {len(items)} equations on the site"
+    proc = subprocess.run([node, "-e", RENDER, str(site / "assets/katex/katex.min.js")], input=json.dumps(items),
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout) == [], "equations KaTeX cannot render"
 
 
 def test_every_docs_page_is_in_the_nav() -> None:
