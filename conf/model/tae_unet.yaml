@@ -1,4 +1,4 @@
-# TAE on the U-Net/FPN feature extractor, as the project first built it (docs/reference/tae.md):
+# TAE on the U-Net/FPN feature extractor (docs/reference/tae.md, "The U-Net model"):
 # gated mask, the paper's weighted-sum fusion, full-resolution 32-channel mask CNN. `tae train model=tae_unet`.
 defaults:
   - /enhancer/tae@_here_
