@@ -10,6 +10,9 @@ Each page of ``docs/how-to/`` is read top to bottom and its fenced blocks are ap
   last step must show is that the study's DAG now holds the new cells, each to be run;
 * a titled ``bash`` block (the paper's tables on a GPU machine with the authors' checkpoints) is
   shown, not run.
+
+A page that needs more than a copy of the repository (a SLURM cluster, a browser) is followed by
+a test module of its own that names it (``how-to/<page>``), with ``blocks`` and ``follow`` from here.
 """
 
 from __future__ import annotations
@@ -128,11 +131,15 @@ def follow(page: str, workspace) -> str:
     return "\n".join(printed)
 
 
-def test_every_howto_page_is_followed_here() -> None:
+def test_every_howto_page_is_followed_by_a_test() -> None:
     pages = {p.name for p in HOWTO.glob("*.md")}
     assert TESTED <= pages, f"tested pages missing from docs/how-to: {TESTED - pages}"
     runnable = {p for p in pages if any(lang == "bash" and t is None for lang, t, _ in blocks(HOWTO / p))}
-    assert runnable <= TESTED, f"how-to pages with commands that no test follows: {sorted(runnable - TESTED)}"
+    # a page that needs more than this copy (a SLURM cluster, a browser) is followed by a test of its own
+    elsewhere = {p for p in runnable - TESTED
+                 if any(f"how-to/{p}" in f.read_text(encoding="utf-8") for f in Path(__file__).parent.glob("test_*.py")
+                        if f.name != Path(__file__).name)}
+    assert runnable <= TESTED | elsewhere, f"how-to pages with commands that no test follows: {sorted(runnable - TESTED - elsewhere)}"
 
 
 def test_add_an_enhancer(workspace) -> None:
