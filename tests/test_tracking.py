@@ -95,3 +95,15 @@ def test_project_root_of_a_paper_pipeline_is_the_repository(tmp_path, monkeypatc
     assert tracking.project_root() == tmp_path / "repo"
     monkeypatch.setenv("DVC_ROOT", str(tmp_path / "repo"))
     assert tracking.project_root() == tmp_path / "repo"
+
+
+def test_pipeline_folder_is_relative_to_the_work_tree_running_it(tmp_path, monkeypatch):
+    """Also in the temporary copy of a queued experiment, whose $DVC_ROOT is the real repository."""
+    for folder in ("repo/.git", "repo/.dvc", "repo/pipelines/table3/.dvc", "copy/.git", "copy/pipelines/table3/.dvc"):
+        (tmp_path / folder).mkdir(parents=True)
+    monkeypatch.setenv("DVC_ROOT", str(tmp_path / "repo"))
+    for work_tree in ("repo", "copy"):
+        monkeypatch.chdir(tmp_path / work_tree / "pipelines" / "table3")
+        assert tracking.pipeline_folder() == "pipelines/table3"
+        monkeypatch.chdir(tmp_path / work_tree)
+        assert tracking.pipeline_folder() == "."

@@ -204,11 +204,15 @@ def pipeline_key(params_file: str | Path | None = None) -> str | None:
 
 
 def pipeline_folder() -> str:
-    """The folder of the ``dvc.yaml`` being run, relative to the repository root (``.`` for the root)."""
+    """The folder of the ``dvc.yaml`` being run, relative to the git work tree holding it (``.`` for
+    the root, ``pipelines/table3``): the same in the temporary copy where DVC runs a queued
+    experiment, whose ``$DVC_ROOT`` is the real repository. Outside git: relative to ``project_root``."""
+    here = Path.cwd().resolve()
+    top = next((folder for folder in (here, *here.parents) if (folder / ".git").exists()), None)
     try:
-        return Path(os.path.relpath(Path.cwd().resolve(), project_root())).as_posix()
+        return Path(os.path.relpath(here, top or project_root())).as_posix()
     except ValueError:  # another drive
-        return str(Path.cwd())
+        return str(here)
 
 
 def parent_run_id(client: Any, experiment_id: str, key: str, start_time: int | None = None) -> str:
