@@ -69,7 +69,7 @@ def test_prepare_twice_is_byte_identical_and_reports(tmp_path, monkeypatch):
     assert {p: p.read_bytes() for p in first.parent.iterdir()} == outputs
     report = (first.parent / "report.md").read_text()
     assert "- frames: 15" in report
-    assert "- boxes missing: 2 (rows with w <= 0 or h <= 0: 1)" in report
+    assert "- boxes missing: 2 (zero-size rows, w = 0 or h = 0: 1)" in report
     assert "- sequences truncated to the shorter of frames and boxes: 1" in report
     assert "| person_9 | test | - | 3 (of 3 frames, 5 boxes) | 16x12 | 0 | 0 | - |" in report
     assert "person_9: 3 frames in" in report

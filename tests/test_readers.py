@@ -35,15 +35,21 @@ def test_annotation_delimiters_nan_and_trailing_lines(tmp_path):
     ann = read_annotation(path)
     assert ann.boxes.shape == (5, 4)
     np.testing.assert_array_equal(ann.boxes[1], [5, 6, 7, 8])
-    assert np.isnan(ann.boxes[3]).all() and ann.nonpositive_rows == ()
+    assert np.isnan(ann.boxes[3]).all() and ann.zero_size_rows == ()
     np.testing.assert_array_equal(ann.boxes[4], [1.5, 2.5, 3, 4])
 
 
-def test_nonpositive_rows_have_no_box_and_are_counted(tmp_path):
-    path = layouts.annotation(tmp_path / "a.txt", np.array([[1, 2, 3, 4], [0, 0, 0, 0], [5, 5, -1, 3], [5, 5, 3, 0]]))
+def test_zero_size_rows_have_no_box_and_are_counted(tmp_path):
+    path = layouts.annotation(tmp_path / "a.txt", np.array([[1, 2, 3, 4], [0, 0, 0, 0], [5, 5, 0, 3], [5, 5, 3, 0]]))
     ann = read_annotation(path)
-    assert ann.nonpositive_rows == (1, 2, 3)
+    assert ann.zero_size_rows == (1, 2, 3)
     assert np.isnan(ann.boxes[1:]).all() and np.isfinite(ann.boxes[0]).all()
+
+
+def test_a_negative_size_is_an_error_naming_the_line(tmp_path):
+    path = layouts.annotation(tmp_path / "a.txt", np.array([[1, 2, 3, 4], [5, 5, -1, 3]]))
+    with pytest.raises(DataFormatError, match=r"a.txt:2: box 5,5,-1,3 has a negative size \(w = -1\)"):
+        read_annotation(path)
 
 
 def test_xyxy_format(tmp_path):
@@ -51,7 +57,10 @@ def test_xyxy_format(tmp_path):
     path.write_text("10,20,15,30\n3,3,3,9\n")
     ann = read_annotation(path, "xyxy")
     np.testing.assert_array_equal(ann.boxes[0], [10, 20, 5, 10])
-    assert np.isnan(ann.boxes[1]).all() and ann.nonpositive_rows == (1,)
+    assert np.isnan(ann.boxes[1]).all() and ann.zero_size_rows == (1,)
+    path.write_text("10,20,15,30\n9,3,3,9\n")  # x2 < x1
+    with pytest.raises(DataFormatError, match=r"a.txt:2: as x,y,w,h, box 9,3,-6,6 has a negative size \(w = -6\)"):
+        read_annotation(path, "xyxy")
 
 
 @pytest.mark.parametrize(
@@ -73,12 +82,17 @@ def test_annotation_errors_name_file_and_line(tmp_path, text, message):
 
 def test_annotation_not_text(tmp_path):
     path = tmp_path / "a.txt"
+    path.write_bytes(b"1,2,3,4\n\x81")
+    with pytest.raises(DataFormatError, match=r"a.txt:2: not UTF-8 text: byte 0x81 at column 1"):
+        read_annotation(path)
     path.write_bytes(b"\xff\xfe\x00\x81")
-    with pytest.raises(DataFormatError, match="a.txt: not a UTF-8 text file"):
+    with pytest.raises(DataFormatError, match=r"a.txt: UTF-16 little-endian text \(byte-order mark FF FE\); save it as UTF-8"):
         read_annotation(path)
 
 
-finite_box = st.lists(st.floats(-1e4, 1e4, allow_nan=False, width=32), min_size=4, max_size=4)
+coordinate = st.floats(-1e4, 1e4, allow_nan=False, width=32)
+size = st.one_of(st.just(0.0), st.floats(0, 1e4, allow_nan=False, width=32))
+finite_box = st.tuples(coordinate, coordinate, size, size).map(list)
 
 
 @settings(max_examples=50, deadline=None)
@@ -92,7 +106,7 @@ def test_annotation_round_trip_property(tmp_path_factory, rows, sep):
     bad = ~(np.isfinite(expected).all(1) & (expected[:, 2] > 0) & (expected[:, 3] > 0))
     expected[bad] = np.nan
     np.testing.assert_array_equal(ann.boxes, expected)
-    assert len(ann.nonpositive_rows) == int((np.isfinite(np.array(rows)).all(1) & bad).sum())
+    assert len(ann.zero_size_rows) == int((np.isfinite(np.array(rows)).all(1) & bad).sum())
 
 
 def test_darklabel_export(tmp_path):
@@ -317,7 +331,7 @@ def test_darksot_darklabel_annotations(tmp_path):
     root = layouts.darksot(tmp_path)
     for seq in ("car_001", "people_002"):
         (root / "DarkSOT_Train" / seq / f"{seq}.txt").write_text("0,car,1,1,2,3,4\n2,car,1,2,2,3,4\n")
-    (root / "DarkSOT_Test" / "van_003" / "van_003.txt").write_text("1,van,1,1,2,3,4\n")
+    (root / "DarkSOT_Test" / "van_003" / "van_003.txt").write_text("0,van,1,1,2,3,4\n")
     bench = read_benchmark("darksot", root=root, **DARKSOT, annotation_format="darklabel", check_published_counts=False)
     assert np.isnan(bench["car_001"].gt[1]).all() and np.isfinite(bench["car_001"].gt[[0, 2]]).all()
 
@@ -353,12 +367,17 @@ def test_no_frames(tmp_path):
 def test_unreadable_image_reported_with_path(tmp_path):
     root = layouts.darktrack2021(tmp_path)
     seq_dir = root / "DarkTrack2021" / "data_seq" / "car_1"
+    good = (seq_dir / "000005.jpg").read_bytes()
     (seq_dir / "000005.jpg").write_bytes(b"not an image")
-    bench = read_benchmark("darktrack2021", root=root)  # only headers of first frames are read
-    with pytest.raises(DataFormatError, match=r"000005.jpg: cannot decode image"):
+    with pytest.raises(DataFormatError, match=r"000005.jpg: not a JPEG, PNG or BMP file \(it starts with 6E 6F 74"):
+        read_benchmark("darktrack2021", root=root)  # every frame is checked
+    (seq_dir / "000005.jpg").write_bytes(good)
+    bench = read_benchmark("darktrack2021", root=root)
+    (seq_dir / "000005.jpg").write_bytes(b"not an image")  # damaged after prepare: named when read
+    with pytest.raises(DataFormatError, match=r"000005.jpg: cannot decode frame: not a JPEG, PNG or BMP file"):
         bench["car_1"].frame(4)
     (seq_dir / "000001.jpg").write_bytes(b"")
-    with pytest.raises(DataFormatError, match=r"000001.jpg: cannot read image header"):
+    with pytest.raises(DataFormatError, match=r"000001.jpg: empty file \(0 bytes\)"):
         read_benchmark("darktrack2021", root=root)
 
 

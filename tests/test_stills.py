@@ -144,7 +144,7 @@ def test_noise_is_fresh_per_frame_and_scales_with_strength():
     [
         ("file,x,y,w\nimg_0.png,1,2,3\n", "header lacks column"),
         ("file,x,y,w,h\nimg_0.png,1,2,a,4\n", r"boxes.csv:2: expected numbers"),
-        ("file,x,y,w,h\nimg_0.png,1,2,0,4\n", r"boxes.csv:2: expected a box"),
+        ("file,x,y,w,h\nimg_0.png,1,2,0,4\n", r"boxes.csv:2: box 1,2,0,4 has zero size; expected a box"),
         ("file,x,y,w,h\nimg_0.png,1000,2,3,4\n", "outside"),
         ("file,x,y,w,h\nmissing.png,1,2,3,4\n", "does not exist"),
         ("file,x,y,w,h\n../outside.png,1,2,3,4\n", "escapes"),

@@ -52,8 +52,8 @@ class KilledOn(Tracker):
         super().__init__()
         self.victim = victim
 
-    def begin_sequence(self, name: str, n_frames: int) -> None:
-        super().begin_sequence(name, n_frames)
+    def begin_sequence(self, name: str, n_frames: int, frame_size: tuple[int, int] | None = None) -> None:
+        super().begin_sequence(name, n_frames, frame_size)
         if name == self.victim:
             os.kill(os.getpid(), signal.SIGKILL)
 

@@ -45,7 +45,7 @@ from tqdm import tqdm
 
 from tae.atomic import remove_stale_temps
 from tae.data import write_lines_atomic
-from tae.errors import UserError
+from tae.errors import UserError, debug_mode, user_message
 
 STOP_SECONDS = 4.0
 """How long stopped workers get to remove their temp files and exit before they are killed."""
@@ -246,27 +246,50 @@ def inputs_fingerprint(frames: Any, **extra: Any) -> str:
 
 @dataclass
 class JobOutcome:
-    """Results by item key, and the tracebacks of the items that failed."""
+    """Results by item key; of the items that failed, the traceback, the one-line reason (the
+    file and what is wrong with it, for an error a user can act on) and which failed by a bug."""
 
     results: dict[str, Any] = field(default_factory=dict)
     failures: dict[str, str] = field(default_factory=dict)
+    reasons: dict[str, str] = field(default_factory=dict)
+    bugs: set[str] = field(default_factory=set)
 
 
-def _call(fn: Callable[[Any], Any], arg: Any) -> tuple[Any, str | None]:
+@dataclass(frozen=True)
+class Failure:
+    """Why an item failed: its traceback, one line for the summary, and whether it is a bug."""
+
+    traceback: str
+    reason: str
+    bug: bool = False
+
+
+def failure_of(err: BaseException) -> Failure:
+    """The :class:`Failure` of an exception raised by an item (``tae.errors.user_message`` tells
+    the errors a user can act on from bugs, whose reason points at the traceback)."""
+    told = user_message(err)
+    if told is not None:
+        return Failure(traceback.format_exc(), told[0])
+    return Failure(traceback.format_exc(), f"{type(err).__name__}: {err} (a bug in tae; its traceback is in "
+                   "failures.log)", bug=True)
+
+
+def _call(fn: Callable[[Any], Any], arg: Any) -> tuple[Any, Failure | None]:
     global _busy
     _busy = True
     try:
         return fn(arg), None
-    except Exception:  # one item's crash must not stop the others; the traceback is kept
-        return None, traceback.format_exc()
+    except Exception as err:  # one item's crash must not stop the others; the traceback is kept
+        return None, failure_of(err)
     except _Terminated:  # the item's own cleanup has run on the way here
         os._exit(128 + signal.SIGTERM)
     finally:
         _busy = False
 
 
-_DIED = ("worker process died while running this item (killed, out of memory, or a crash in native "
-         "code such as a segfault); the items around it were rerun one at a time to single it out\n")
+_DIED = Failure("worker process died while running this item (killed, out of memory, or a crash in native "
+                "code such as a segfault); the items around it were rerun one at a time to single it out\n",
+                "its worker process died (killed, out of memory, or a crash in native code such as a segfault)")
 
 
 @contextmanager
@@ -299,7 +322,7 @@ def stop_workers(pool: ProcessPoolExecutor, grace_s: float = STOP_SECONDS) -> No
 
 
 def _pool_round(fn: Callable[[Any], Any], keys: list[str], items: Mapping[str, Any], workers: int, threads: int,
-                record: Callable[[str, Any, str | None], None], lock: Path | None) -> list[str]:
+                record: Callable[[str, Any, Failure | None], None], lock: Path | None) -> list[str]:
     """Run ``keys`` in a fresh pool; returns, in submission order, the keys lost to a dead worker."""
     lost: list[str] = []
     pool = ProcessPoolExecutor(max_workers=min(workers, len(keys)), mp_context=get_context("spawn"),
@@ -347,13 +370,16 @@ def run_jobs(
     bar = tqdm(total=len(items), desc=desc, unit="seq", dynamic_ncols=True)
     start, frames = time.perf_counter(), 0
 
-    def record(key: str, result: Any, error: str | None) -> None:
+    def record(key: str, result: Any, failure: Failure | None) -> None:
         nonlocal frames
-        if error is None:
+        if failure is None:
             outcome.results[key] = result
             frames += frames_of(result)
         else:
-            outcome.failures[key] = error
+            outcome.failures[key] = failure.traceback
+            outcome.reasons[key] = failure.reason
+            if failure.bug:
+                outcome.bugs.add(key)
         bar.update(1)
         bar.set_postfix(frames_per_s=f"{frames / max(time.perf_counter() - start, 1e-9):.1f}", failed=len(outcome.failures))
 
@@ -380,8 +406,9 @@ def run_jobs(
 def write_failure_log(path: Path, outcome: JobOutcome) -> bool:
     """Tracebacks of this run's failed items, or no file at all when none failed.
 
-    When the log cannot be written (a full disk, a read-only folder) the tracebacks go to stderr
-    instead, so no failure is lost; returns whether the file holds them."""
+    When the log cannot be written (a full disk, a read-only folder) one line says so; each
+    failure's one-line reason is then the caller's to print, and only the tracebacks of bugs go to
+    stderr (all of them with ``TAE_DEBUG=1``), so no bug is lost. Returns whether the file holds them."""
     try:
         if not outcome.failures:
             path.unlink(missing_ok=True)
@@ -393,7 +420,10 @@ def write_failure_log(path: Path, outcome: JobOutcome) -> bool:
         write_lines_atomic(path, lines)
         return True
     except OSError as err:
-        print(f"tae: cannot write {path} ({err.strerror or err}); the failures follow", file=sys.stderr)
-        for name, trace in sorted(outcome.failures.items()):
-            print(f"== {name}\n{trace.rstrip()}", file=sys.stderr)
+        debug = debug_mode()
+        shown = sorted(name for name in outcome.failures if debug or name in outcome.bugs)
+        print(f"tae: cannot write {path} ({err.strerror or err})" + ("; the tracebacks follow" if shown else
+              "; TAE_DEBUG=1 prints the tracebacks"), file=sys.stderr)
+        for name in shown:
+            print(f"== {name}\n{outcome.failures[name].rstrip()}", file=sys.stderr)
         return False

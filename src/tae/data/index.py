@@ -18,13 +18,16 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from tae.atomic import write_bytes_atomic
+from tae.data.box_rules import check_extent, check_rows
 from tae.data.sequence import Benchmark, Sequence
+from tae.data.text import read_text
 from tae.errors import DataFormatError
 
 INDEX_FORMAT = "tae-index/1"
@@ -132,20 +135,31 @@ def write_index(benchmark: Benchmark, path: str | Path, root: str | None = None)
     write_text_atomic(path, f'{head},\n "sequences": {{\n{body}\n }}\n}}\n')
 
 
-def _gt_array(rows: Any, source: Path, seq: str) -> np.ndarray:
+def _gt_array(rows: Any, source: Path, seq: str, text: str, frame_size: Any) -> np.ndarray:
+    """A sequence's ``gt_rect`` as boxes, checked by ``tae.data.box_rules`` (a hand-edited or foreign index)."""
     try:
-        return np.array([[np.nan] * 4 if r is None or None in r else r for r in rows], dtype=np.float64).reshape(-1, 4)
+        gt = np.array([[np.nan] * 4 if r is None or None in r else r for r in rows], dtype=np.float64).reshape(-1, 4)
     except (TypeError, ValueError):
         raise DataFormatError(source, f"sequence {seq!r}: gt_rect must be a list of [x, y, w, h] rows") from None
+
+    def locate(row: int) -> tuple[int | None, str]:
+        match = re.search(rf"^\s*{re.escape(json.dumps(seq))}\s*:", text, re.MULTILINE)
+        return (text.count("\n", 0, match.start()) + 1 if match else None), f"sequence {seq!r}: gt_rect[{row}]: "
+
+    gt = check_rows(gt, source, locate).boxes
+    if frame_size:
+        check_extent(gt, tuple(frame_size), source, locate, first_box="if_present")
+    return gt
 
 
 def load_index(path: str | Path) -> Benchmark:
     """Load a benchmark from its ``index.json``; frame paths are checked to stay inside the root."""
     path = Path(path)
+    if not path.is_file():
+        raise DataFormatError(path, "index file does not exist (run `tae prepare` first)")
+    text = read_text(path)
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise DataFormatError(path, "index file does not exist (run `tae prepare` first)") from None
+        data = json.loads(text)
     except json.JSONDecodeError as err:
         raise DataFormatError(path, f"invalid JSON ({err.msg})", line=err.lineno) from None
     if not isinstance(data, dict) or data.get("format") != INDEX_FORMAT:
@@ -160,7 +174,7 @@ def load_index(path: str | Path) -> Benchmark:
         sequences[name] = Sequence(
             name=name,
             frames=frames,
-            gt=_gt_array(entry["gt_rect"], path, name),
+            gt=_gt_array(entry["gt_rect"], path, name, text, size),
             attributes={k: bool(v) for k, v in (entry.get("attributes") or {}).items()},
             category=entry.get("category"),
             frame_size=tuple(size) if size else None,

@@ -1,5 +1,6 @@
 """Strict reading of result files, time files and annotation folders.
 
+Files are text as ``tae.data.text`` reads it (UTF-8, a byte-order mark and any line ends accepted).
 A missing file, a line that is not ``x,y,w,h``, a non-numeric field or a line count that differs
 from the ground truth is a ``DataFormatError`` naming the file and line. ``nan`` is a number (a
 frame without a box); ``inf`` is not. A protocol with ``length_mismatch="pad_truncate"`` lets the
@@ -17,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tae.data.text import decode_text
 from tae.errors import DataFormatError
 from tae.evaluation.protocols import Protocol
 
@@ -114,10 +116,7 @@ def _read_bytes(path: Path) -> bytes:
 
 def _parse_strict(path: Path, data: bytes, n_fields: int, delimiters: tuple[str, ...]) -> np.ndarray:
     """The strict line-by-line parse of one file, which names the first bad line exactly."""
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError:
-        raise DataFormatError(path, "not a UTF-8 text file") from None
+    text = decode_text(path, data)
     lines = text.rstrip("\r\n\t ").splitlines() if text.strip() else []
     if not lines:
         raise DataFormatError(path, "file is empty")

@@ -187,7 +187,9 @@ def hydra_errors(overrides: list[str], conf_dir: Path, reference: Callable[[], D
             raise unknown_group_option(conf_dir, group, option) from None
         raise ConfigError(str(err).split("\n")[0]) from None
     except OverrideParseException as err:
-        raise ConfigError(f"{str(err).splitlines()[0]}: expected key=value, group=option, +key=value or ~key") from None
+        first = str(err).splitlines()[0]
+        where = "" if err.override in first else f"override {err.override!r}: "
+        raise ConfigError(f"{where}{first}: expected key=value, group=option, +key=value or ~key") from None
     except ConfigCompositionException as err:
         message = str(err)
         if message.startswith("Could not override '"):

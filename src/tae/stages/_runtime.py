@@ -96,12 +96,15 @@ def enhanced_root(cfg: DictConfig, benchmark: Benchmark, label: str) -> Path:
     return Path(cfg.paths.data) / "enhanced" / benchmark.name / label
 
 
-def raise_failures(failures: dict[str, Any], log: Path, log_written: bool = True) -> None:
-    """Raise ``SequencesFailed`` naming the failed sequences and where their tracebacks are."""
+def raise_failures(failures: dict[str, Any], log: Path, log_written: bool = True,
+                   reasons: dict[str, str] | None = None) -> None:
+    """Raise ``SequencesFailed``: one line per failed sequence with its reason (the file at fault
+    and what is wrong with it), then one naming them all and where their tracebacks are."""
     if failures:
         names = ", ".join(sorted(failures))
-        where = f"in {log}" if log_written else f"printed above; {log} could not be written"
-        raise SequencesFailed(f"{len(failures)} sequence(s) failed: {names} (tracebacks {where})")
+        where = f"in {log}" if log_written else f"not kept: {log} could not be written"
+        lines = [f"{name}: {(reasons or {}).get(name, 'failed')}" for name in sorted(failures)]
+        raise SequencesFailed("\n".join([*lines, f"{len(failures)} sequence(s) failed: {names} (tracebacks {where})"]))
 
 
 def mlflow_stage(stage: str, tags: dict[str, str], enabled: bool,

@@ -23,8 +23,14 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
-from tae.errors import ConfigError, exit_status
-from tae.stages._checks import check_override_types, check_params_overrides, check_ranges, checked_compose
+from tae.errors import ConfigError, exit_status, hydra_raises
+from tae.stages._checks import (
+    check_override_types,
+    check_params_overrides,
+    check_ranges,
+    checked_compose,
+    hydra_errors,
+)
 
 CONFIG_NAME = "config"
 
@@ -62,7 +68,14 @@ def compose(overrides: list[str] | None = None, config_path: Path | None = None)
 
 def load_params(path: str | Path, overrides: list[str] | None = None) -> DictConfig:
     """Read a composed ``params.yaml`` and apply overrides (group selections or dotted keys)."""
+    from tae.data.text import read_text
+
+    if Path(path).is_file():
+        read_text(path)  # not UTF-8 text: an error naming the file and the first bad byte's line
     cfg = OmegaConf.load(path)
+    if not isinstance(cfg, DictConfig) or not len(cfg):
+        raise ConfigError(f"{path}: expected a mapping of settings (a params.yaml composed by `tae compose`), got "
+                          + ("an empty file" if isinstance(cfg, DictConfig) else "a list"))
     check_params_overrides(cfg, list(overrides or []), config_dir())
     dotted = []
     for item in overrides or []:
@@ -120,8 +133,10 @@ def _stage_main(run: Callable[[DictConfig], Any], argv: list[str], prog: str) ->
 
         saved = sys.argv
         sys.argv = [f"tae {prog}"] + argv + [f"hydra.job.name={prog}"]
-        try:
-            hydra.main(config_path=str(config_dir()), config_name=CONFIG_NAME, version_base="1.3")(job)()
+        conf = config_dir()
+        try:  # the sweep's errors, Hydra's own included, reach exit_status and end in one line
+            with hydra_raises(), hydra_errors(argv, conf, lambda: compose([], conf)):
+                hydra.main(config_path=str(conf), config_name=CONFIG_NAME, version_base="1.3")(job)()
         finally:
             sys.argv = saved
         return 0

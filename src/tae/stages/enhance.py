@@ -67,7 +67,7 @@ def run(cfg: DictConfig) -> dict[str, int]:
             prefix = f"enhance/{benchmark.name}/{root.name}"
             run.log_metrics({f"{prefix}/fps": frames / total if total > 0 else None, f"{prefix}/frames": frames,
                              f"{prefix}/failed": len(outcome.failures)})
-    raise_failures(outcome.failures, root / "failures.log", log_written)
+    raise_failures(outcome.failures, root / "failures.log", log_written, outcome.reasons)
     return outcome.results
 
 

@@ -56,7 +56,7 @@ def validation_report(benchmark: Benchmark, fmt: str, root: str, report: ReadRep
         f"- root: `{root}`",
         f"- sequences: {len(benchmark)} (splits: {splits})",
         f"- frames: {frames}",
-        f"- boxes missing: {sum(missing.values())} (rows with w <= 0 or h <= 0: {sum(report.nonpositive_rows.values())})",
+        f"- boxes missing: {sum(missing.values())} (zero-size rows, w = 0 or h = 0: {sum(report.zero_size_rows.values())})",
         f"- sequences truncated to the shorter of frames and boxes: {len(report.truncated)}",
         f"- attributes: {', '.join(benchmark.attribute_names) or 'none'}",
         f"- warnings: {len(report.warnings)}",
@@ -67,7 +67,7 @@ def validation_report(benchmark: Benchmark, fmt: str, root: str, report: ReadRep
         "",
         "## Sequences",
         "",
-        "| sequence | split | category | frames | frame size | boxes missing | w/h <= 0 rows | attributes |",
+        "| sequence | split | category | frames | frame size | boxes missing | zero-size rows | attributes |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for s in benchmark:
@@ -76,7 +76,7 @@ def validation_report(benchmark: Benchmark, fmt: str, root: str, report: ReadRep
         count = f"{len(s)} (of {truncated[0]} frames, {truncated[1]} boxes)" if truncated else str(len(s))
         lines.append(
             f"| {_cell(s.name)} | {split_of.get(s.name) or '-'} | {_cell(s.category or '-')} | {count} | {size} "
-            f"| {missing[s.name]} | {report.nonpositive_rows.get(s.name, 0)} | {' '.join(s.attribute_names) or '-'} |"
+            f"| {missing[s.name]} | {report.zero_size_rows.get(s.name, 0)} | {' '.join(s.attribute_names) or '-'} |"
         )
     return "\n".join(lines) + "\n"
 

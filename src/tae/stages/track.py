@@ -113,7 +113,7 @@ def run(cfg: DictConfig) -> TrackOutcome:
     if conventions:
         print("tae track: first-frame convention of the imported files: "
               + ", ".join(f"{name} x{count}" for name, count in sorted(conventions.items())))
-    raise_failures(outcome.failures, out_dir / "failures.log", outcome.failure_log_written)
+    raise_failures(outcome.failures, out_dir / "failures.log", outcome.failure_log_written, outcome.reasons)
     return outcome
 
 

@@ -132,7 +132,7 @@ def train_model(
         result = fit(
             module, datamodule, tcfg.out_dir, epochs=epochs, seed=int(tcfg.seed), resume=bool(tcfg.resume),
             trainer_options=trainer_options, mlflow=mlflow, grid_samples=int(tcfg.grid_samples),
-            callbacks=[split_metrics] if split_metrics else (),
+            callbacks=[split_metrics] if split_metrics else (), setting_names={"train": stage, "optim": f"{stage}.optim"},
         )
     if split_metrics and split_metrics.metrics:
         result[split_metrics.prefix] = split_metrics.metrics

@@ -100,8 +100,8 @@ class Tracker(ABC):
         else:
             self.crop_enhancer = enhancer
 
-    def begin_sequence(self, name: str, n_frames: int) -> None:
-        """Called by the runner before ``init`` on each sequence (name and length)."""
+    def begin_sequence(self, name: str, n_frames: int, frame_size: tuple[int, int] | None = None) -> None:
+        """Called by the runner before ``init`` on each sequence (name, length and ``(width, height)``)."""
         self.report = {}
 
     def init(self, frame_rgb: np.ndarray, box: np.ndarray) -> np.ndarray:

@@ -11,8 +11,12 @@ Accepted layouts under ``results_dir`` (first match wins, per sequence):
 * ``<seq>/<seq>_001.txt``: got10k GOT-10k-style experiments (first repetition).
 
 Times are imported from ``<seq>_time.txt`` or ``times/<seq>_time.txt`` (or the got10k
-``<seq>/<seq>_time.txt``) when present. Each line is split on tab, comma or whitespace; ``nan``
-is a missing box. The line count must equal the sequence's frame count. The first line's
+``<seq>/<seq>_time.txt``) when present. Files are text as ``tae.data.text`` reads it (UTF-8, a
+byte-order mark and any line ends accepted). Each line is split on tab, comma or whitespace;
+``nan`` in all four fields is a missing box, ``w == 0`` or ``h == 0`` is kept as written (a
+tracker's "lost"), and a negative size, a part-``nan`` line or a box beyond 10 frame sizes of the
+frame is an error naming the file and line (``tae.data.box_rules``). The line count must equal the
+sequence's frame count. The first line's
 relation to the ground truth is reported per sequence (``first_frame``): ``gt`` (exact),
 ``pysot_shift`` (``[x+0.5, y+0.5, w, h]``, what the pysot-style ``test.py`` writes), ``int``
 (the GT truncated or rounded, as pytracking writers do), or ``other``; ``first_frame="gt"``
@@ -27,19 +31,19 @@ from typing import Literal
 
 import numpy as np
 
+from tae.data.box_rules import check_extent, check_rows
+from tae.data.text import read_text
 from tae.errors import DataFormatError
 from tae.trackers.base import Tracker, register
 
 _SPLIT = re.compile(r"[\t,]|\s+")
 
 
-def read_result_file(path: Path, n_frames: int | None = None) -> tuple[np.ndarray, str]:
-    """``(boxes (N, 4), delimiter)`` from a result file; errors name the file and line."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError:
-        raise DataFormatError(path, "not a text file (expected one x,y,w,h line per frame)") from None
-    lines = text.splitlines()
+def read_result_file(path: Path, n_frames: int | None = None,
+                     frame_size: tuple[int, int] | None = None) -> tuple[np.ndarray, str]:
+    """``(boxes (N, 4), delimiter)`` from a result file; errors name the file and line. The boxes
+    obey ``tae.data.box_rules`` for results (and, given ``frame_size``, lie within its extent)."""
+    lines = read_text(path).splitlines()
     while lines and not lines[-1].strip():
         lines.pop()
     rows: list[list[float]] = []
@@ -58,13 +62,16 @@ def read_result_file(path: Path, n_frames: int | None = None) -> tuple[np.ndarra
             raise DataFormatError(path, f"non-numeric value in {stripped!r}; expected 4 numbers", line=number) from None
     if n_frames is not None and len(rows) != n_frames:
         raise DataFormatError(path, f"{len(rows)} lines but the sequence has {n_frames} frames (one line per frame, frame 1 included)")
-    return np.array(rows, dtype=np.float64).reshape(-1, 4), "+".join(sorted(delimiters)) or "none"
+    boxes = check_rows(np.array(rows, dtype=np.float64).reshape(-1, 4), path, kind="result").boxes
+    if frame_size is not None:
+        check_extent(boxes, frame_size, path, first_box="no")
+    return boxes, "+".join(sorted(delimiters)) or "none"
 
 
 def read_time_file(path: Path, n_frames: int) -> np.ndarray:
     """Per-frame seconds (one number a line); errors name the file and line."""
     values: list[float] = []
-    for number, line in enumerate(path.read_text(encoding="utf-8").split("\n"), start=1):
+    for number, line in enumerate(read_text(path).splitlines(), start=1):
         if line.strip():
             try:
                 values.append(float(line.strip().split()[0]))
@@ -130,10 +137,10 @@ class ExternalTracker(Tracker):
                 return candidate
         raise DataFormatError(self.results_dir, f"no result file for sequence {name!r} (looked for {name}.txt, {name}/{name}_001.txt)")
 
-    def begin_sequence(self, name: str, n_frames: int) -> None:
-        super().begin_sequence(name, n_frames)
+    def begin_sequence(self, name: str, n_frames: int, frame_size: tuple[int, int] | None = None) -> None:
+        super().begin_sequence(name, n_frames, frame_size)
         path = self._find(name)
-        self._boxes, delimiter = read_result_file(path, n_frames)
+        self._boxes, delimiter = read_result_file(path, n_frames, frame_size)
         self._next = 0
         self.imported_times = None
         for times in (self.results_dir / f"{name}_time.txt", self.results_dir / "times" / f"{name}_time.txt",

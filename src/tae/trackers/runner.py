@@ -37,6 +37,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from tae.data import Sequence, write_json_atomic, write_lines_atomic
+from tae.errors import DataFormatError
 from tae.jobs import inputs_fingerprint, output_lock, run_jobs, write_failure_log
 from tae.trackers.base import Hook, Tracker
 
@@ -126,9 +127,10 @@ def track_sequence(job: TrackJob) -> int:
             online = SearchRegionEnhancer(online, **(job.search_region or {}))
         tracker.set_enhancer(online, where=job.enhance_at)
     if not np.isfinite(seq.gt[0]).all():
-        raise ValueError(f"sequence {seq.name}: no ground-truth box in frame 1, cannot initialise (OPE)")
+        raise DataFormatError(seq.frames[0], f"sequence {seq.name!r}: no ground-truth box in frame 1, cannot "
+                              "initialise (OPE)")
     n = len(seq)
-    tracker.begin_sequence(seq.name, n)
+    tracker.begin_sequence(seq.name, n, tuple(seq.frame_size) if seq.frame_size else None)
     boxes = np.empty((n, 4))
     tracker_s, enhance_s, ok = np.empty(n), np.zeros(n), np.ones(n, dtype=bool)
     for i in range(n):
@@ -214,12 +216,13 @@ def summarise(out_dir: Path, jobs: list[TrackJob], meta: dict[str, Any]) -> dict
 
 @dataclass
 class TrackOutcome:
-    """What a run did: sequences run now, skipped as finished, failed (with tracebacks)."""
+    """What a run did: sequences run now, skipped as finished, failed (with tracebacks and one-line reasons)."""
 
     out_dir: Path
     ran: list[str] = field(default_factory=list)
     skipped: list[str] = field(default_factory=list)
     failures: dict[str, str] = field(default_factory=dict)
+    reasons: dict[str, str] = field(default_factory=dict)
     summary: dict[str, Any] = field(default_factory=dict)
     failure_log_written: bool = True
 
@@ -249,5 +252,6 @@ def run_tracking(
         result.failure_log_written = write_failure_log(out_dir / "failures.log", outcome)
         result.ran = sorted(outcome.results)
         result.failures = outcome.failures
+        result.reasons = outcome.reasons
         result.summary = summarise(out_dir, jobs, meta)
     return result

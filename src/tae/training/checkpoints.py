@@ -17,6 +17,7 @@ from lightning.fabric.plugins.io.torch_io import TorchCheckpointIO
 
 from tae.atomic import replacing
 from tae.enhancers.base import CheckpointError, load_checkpoint_file
+from tae.errors import ConfigError
 
 LIGHTNING_KEYS = ("state_dict", "epoch", "global_step")
 
@@ -64,3 +65,61 @@ def read_training_checkpoint(path: str | Path, expected: Mapping[str, tuple[int,
                                   f"{len(unexpected)} unexpected, {len(reshaped)} of another shape, e.g. {example}); "
                                   "resume it with the model options it was trained with, or remove it to start over")
     return dict(checkpoint)
+
+
+RESUMED_SETTINGS = ("enhancer", "model", "optim", "benchmark", "train.batch_size", "train.seed", "train.split",
+                    "train.data", "train.paired_root")
+"""The saved hyperparameters (dotted, prefixes of leaves) a resumed run must share with its
+checkpoint: each changes what the continued run computes, and so whether it equals the run it
+continues (the epochs and steps to reach, the outputs and the logging may change)."""
+FREE_SETTINGS = ("model.weights", "train.data.cache_frames")
+"""Leaves under :data:`RESUMED_SETTINGS` that may differ (the initial weights a resumed run no
+longer loads; a cache size)."""
+
+
+def _flat(node: Any, prefix: str = "") -> dict[str, Any]:
+    if isinstance(node, Mapping):
+        out: dict[str, Any] = {}
+        for key, value in node.items():
+            out.update(_flat(value, f"{prefix}{key}."))
+        return out or ({prefix[:-1]: {}} if prefix else {})
+    return {prefix[:-1]: list(node) if isinstance(node, tuple) else node}
+
+
+def _shown(value: Any) -> str:
+    return "null" if value is None else str(value).lower() if isinstance(value, bool) else str(value)
+
+
+def check_resume(path: str | Path, checkpoint: Mapping[str, Any], hparams: Mapping[str, Any], epochs: int,
+                 max_steps: int = -1, names: Mapping[str, str] | None = None) -> None:
+    """Refuse to resume ``checkpoint`` (read from ``path``) with settings that contradict it: a
+    model, budget or optimiser other than it was trained with (:data:`RESUMED_SETTINGS`), or
+    ``epochs`` (``max_steps``) that it has already reached. A :class:`~tae.errors.ConfigError`
+    says which; ``names`` maps a top-level hyperparameter to the config key users set
+    (``{"train": "train_enhancer"}``)."""
+    names = dict(names or {})
+
+    def named(key: str) -> str:
+        top, dot, rest = key.partition(".")
+        return names.get(top, top) + dot + rest
+
+    saved, now = _flat(checkpoint.get("hyper_parameters") or {}), _flat(hparams)
+    if saved:
+        changed = [key for key in sorted(set(saved) | set(now))
+                   if any(key == p or key.startswith(p + ".") for p in RESUMED_SETTINGS)
+                   and not any(key == p or key.startswith(p + ".") for p in FREE_SETTINGS)
+                   and saved.get(key, "<unset>") != now.get(key, "<unset>")]
+        if changed:
+            shown = ", ".join(f"{named(k)}={_shown(saved.get(k, '<unset>'))} (now {_shown(now.get(k, '<unset>'))})"
+                              for k in changed[:4]) + (f", ... ({len(changed)} in all)" if len(changed) > 4 else "")
+            raise ConfigError(f"resume=true: {path} was trained with other settings: {shown}; resume with the "
+                              "settings it was trained with, or resume=false to train anew")
+    done, step = int(checkpoint["epoch"]) + 1, int(checkpoint["global_step"])
+    if 0 <= epochs <= done:
+        raise ConfigError(f"{named('train')}.epochs={epochs}: {path} has already trained {done} epoch(s); resume=true "
+                          f"continues a run up to {named('train')}.epochs (ask for more than {done}), or resume=false "
+                          "trains anew")
+    if 0 < max_steps <= step:
+        raise ConfigError(f"{named('train')}.steps={max_steps}: {path} has already trained {step} step(s); resume=true "
+                          f"continues a run up to {named('train')}.steps (ask for more than {step}), or resume=false "
+                          "trains anew")

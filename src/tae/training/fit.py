@@ -23,11 +23,11 @@ import torch
 from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.fabric.utilities.logger import _convert_params, _flatten_dict
 from lightning.pytorch.loggers import MLFlowLogger
-from lightning.pytorch.utilities import rank_zero_only
+from lightning.pytorch.utilities import rank_zero_info, rank_zero_only
 
 from tae.data.index import write_text_atomic
 from tae.training.callbacks import ImageGridLogger
-from tae.training.checkpoints import AtomicCheckpointIO
+from tae.training.checkpoints import AtomicCheckpointIO, check_resume, read_training_checkpoint
 from tae.training.data import SampleDataModule
 from tae.training.module import EnhancerModule
 
@@ -124,11 +124,14 @@ def fit(
     mlflow: MlflowConfig | None = None,
     grid_samples: int = 4,
     callbacks: Sequence[L.Callback] = (),
+    setting_names: dict[str, str] | None = None,
 ) -> dict[str, Any]:
     """Train ``module`` on ``datamodule`` for ``epochs``; return the final metrics (nested).
 
     ``trainer_options`` go to ``lightning.Trainer`` (accelerator, devices, strategy, precision,
     num_nodes, limit_*_batches, log_every_n_steps, ...). ``callbacks`` are extra callbacks.
+    ``resume`` refuses a ``last.ckpt`` whose settings the module's contradict
+    (``tae.training.checkpoints.check_resume``; ``setting_names`` names its hparams' config keys).
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -169,6 +172,11 @@ def fit(
     )
     last = out_dir / "last.ckpt"
     ckpt_path = str(last) if resume and last.is_file() else None
+    if ckpt_path:
+        check_resume(last, read_training_checkpoint(last, shapes), module.hparams, epochs,
+                     int(options.get("max_steps", -1) or -1), names=setting_names)
+    elif resume:
+        rank_zero_info(f"resume=true: no {last} yet; training from the start")
     trainer.fit(module, datamodule=datamodule, ckpt_path=ckpt_path, weights_only=True)
     metrics = {k: float(v) for k, v in trainer.callback_metrics.items() if k.split("/")[0] in ("train", "val")}
     result = nest(metrics)

@@ -15,9 +15,12 @@ from typing import Any
 
 from tae.data.readers.common import (
     Annotation,
+    FrameCheck,
     ReadReport,
+    check_benchmark_frames,
     collect_report,
     data_warning,
+    lenient_reading,
     read_annotation,
     read_attribute_file,
 )
@@ -80,17 +83,32 @@ def reader_options(reader: Callable[..., Any]) -> set[str] | None:
     return None
 
 
-def read_benchmark(format: str, **options: Any) -> Benchmark:
+READING_OPTIONS = ("lenient", "verify_frames")
+"""Options every format takes (``read_benchmark``'s own, not the reader's)."""
+
+
+def read_benchmark(format: str, *, lenient: bool = False, verify_frames: FrameCheck = "header",
+                   **options: Any) -> Benchmark:
     """Read a benchmark with the reader registered for ``format``; ``options`` include ``root``.
 
-    An option the reader does not take is a :class:`~tae.errors.ConfigError` listing those it takes."""
+    ``lenient`` reads box rows of a negative size (or NaN in some fields only) as no box, named in
+    a warning, instead of failing on them (``lenient_reading``: for LaSOT and GOT-10k train, whose
+    published annotations hold such rows); ``verify_frames`` says how every frame is checked
+    (``header`` or ``decode``, see ``check_benchmark_frames``). An option the reader does not take is a
+    :class:`~tae.errors.ConfigError` listing those it takes."""
     reader = get_reader(format)
     accepted = reader_options(reader)
     unknown = sorted(set(options) - accepted) if accepted is not None else []
     if unknown:
         raise ConfigError(f"dataset format {format!r} has no option {', '.join(map(repr, unknown))} "
-                          f"(its options: {', '.join(sorted(accepted - {'root'}))})")
-    return reader(**options)
+                          f"(its options: {', '.join(sorted((accepted - {'root'}) | set(READING_OPTIONS)))})")
+    if verify_frames not in ("header", "decode"):
+        raise ConfigError(f"dataset.verify_frames={verify_frames}: expected header (every frame whole and of its "
+                          "sequence's size, from its header and end) or decode (and decoded in full)")
+    with lenient_reading(bool(lenient)):
+        benchmark = reader(**options)
+    check_benchmark_frames(benchmark, verify_frames)
+    return benchmark
 
 
 __all__ = [
@@ -103,9 +121,11 @@ __all__ = [
     "ReadReport",
     "UAV123_ATTRIBUTES",
     "UAVDARK135_ATTRIBUTES",
+    "check_benchmark_frames",
     "collect_report",
     "data_warning",
     "get_reader",
+    "lenient_reading",
     "read_annotation",
     "read_attribute_file",
     "read_benchmark",

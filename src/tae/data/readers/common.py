@@ -1,10 +1,14 @@
 """What every reader shares: the annotation parser, the attribute-file parser, split and category
 files, the report of warnings and counts, and the assembly of a ``Sequence`` from its parts.
 
-Annotation rules (all formats): values are separated by ``,``, spaces or tabs; empty trailing lines
+Annotation rules (all formats): text as ``tae.data.text`` reads it (UTF-8, with or without a
+byte-order mark, any line ends); values are separated by ``,``, spaces or tabs; empty trailing lines
 are ignored; an empty field (``1,,2,3``) or an infinite value is an error naming the file and line;
-``nan`` (any case) means no box; rows with ``w <= 0`` or ``h <= 0`` (all-zero rows
-included) mean no box and are counted in the report; values are kept as written (no +-1 shift).
+values are kept as written (no +-1 shift). Each box then obeys ``tae.data.box_rules``: ``nan`` (any
+case) in all four fields, or ``w == 0`` or ``h == 0`` (``0,0,0,0`` included), means no box (zero-size
+rows are counted in the report); a negative size, a part-``nan`` row, a box beyond 10 frame sizes of
+the frame, or a first box that is missing or wholly outside the first frame is an error naming the
+file, line and rule (:func:`lenient_reading` reads the first two as no box, named in a warning).
 """
 
 from __future__ import annotations
@@ -20,10 +24,13 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
+from tqdm import tqdm
 
-from tae.boxes import valid_mask, xyxy_to_xywh
-from tae.data.frames import image_size
-from tae.data.sequence import Sequence
+from tae.boxes import xyxy_to_xywh
+from tae.data.box_rules import LENIENT_HINT, Locate, check_extent, check_rows, line_per_row
+from tae.data.frames import check_frame, image_size
+from tae.data.sequence import Benchmark, Sequence
+from tae.data.text import read_text
 from tae.errors import DataFormatError
 
 log = logging.getLogger("tae.data.readers")
@@ -44,11 +51,12 @@ class ReadReport:
     """Warnings and counts gathered while a benchmark is read (for the validation report)."""
 
     warnings: list[str] = field(default_factory=list)
-    nonpositive_rows: dict[str, int] = field(default_factory=dict)  # sequence -> rows with w<=0 or h<=0
+    zero_size_rows: dict[str, int] = field(default_factory=dict)  # sequence -> rows with w == 0 or h == 0
     truncated: dict[str, tuple[int, int]] = field(default_factory=dict)  # sequence -> (frames, boxes)
 
 
 _REPORT: ContextVar[ReadReport | None] = ContextVar("tae_read_report", default=None)
+_LENIENT: ContextVar[bool] = ContextVar("tae_lenient_reading", default=False)
 
 
 @contextmanager
@@ -60,6 +68,18 @@ def collect_report() -> Iterator[ReadReport]:
         yield report
     finally:
         _REPORT.reset(token)
+
+
+@contextmanager
+def lenient_reading(lenient: bool = True) -> Iterator[None]:
+    """Inside the ``with`` block, box rows with a negative size or NaN in some fields only are read
+    as no box, each file's such rows named in one warning, instead of being an error (what LaSOT's
+    and GOT-10k's published annotations need; see ``tae.data.box_rules``)."""
+    token = _LENIENT.set(lenient)
+    try:
+        yield
+    finally:
+        _LENIENT.reset(token)
 
 
 def data_warning(message: str) -> None:
@@ -74,14 +94,8 @@ def data_warning(message: str) -> None:
 
 
 def _text_lines(path: Path) -> list[str]:
-    """Lines of a text file without trailing empty lines; a clear error when it is not text."""
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise DataFormatError(path, "file does not exist") from None
-    except UnicodeDecodeError:
-        raise DataFormatError(path, "not a UTF-8 text file") from None
-    lines = text.splitlines()
+    """Lines of a text file without trailing empty lines; a clear error when it is not UTF-8 text."""
+    lines = read_text(path).splitlines()
     while lines and not lines[-1].strip():
         lines.pop()
     return lines
@@ -111,11 +125,13 @@ def _number(token: str, path: Path, line: int, column: int, expected: str) -> fl
 
 @dataclass(frozen=True)
 class Annotation:
-    """Boxes read from one file: ``(N, 4)`` xywh with NaN rows, and the rows that had w<=0 or h<=0."""
+    """Boxes read from one file: ``(N, 4)`` xywh with NaN rows, the rows that had w == 0 or h == 0,
+    and where each row is in the file (for errors found once the frame size is known)."""
 
     path: Path
     boxes: np.ndarray
-    nonpositive_rows: tuple[int, ...]
+    zero_size_rows: tuple[int, ...]
+    locate: Locate = line_per_row
 
 
 def read_annotation(
@@ -133,12 +149,13 @@ def read_annotation(
     """
     path = Path(path)
     if format == "darklabel":
-        boxes = _read_darklabel(path, frames, object_id, first_frame)
-    elif format in ("xywh", "xyxy"):
+        boxes, lines = _read_darklabel(path, frames, object_id, first_frame)
+        return make_annotation(path, boxes, lambda row: (lines.get(row), f"frame {row + first_frame}: "))
+    if format in ("xywh", "xyxy"):
         expected = "4 values x,y,w,h" if format == "xywh" else "4 values x1,y1,x2,y2"
         boxes = _four_columns(path, expected)
-        if format == "xyxy":
-            boxes = xyxy_to_xywh(boxes)
+        if format == "xyxy":  # x2 < x1 becomes a negative width, which the box rules name
+            return make_annotation(path, xyxy_to_xywh(boxes), lambda row: (row + 1, "as x,y,w,h, "))
     else:
         raise ValueError(f"unknown annotation format {format!r}; expected xywh, xyxy or darklabel")
     return make_annotation(path, boxes)
@@ -165,20 +182,24 @@ def _four_columns(path: Path, expected: str) -> np.ndarray:
     return np.array(values, dtype=np.float64).reshape(-1, 4)
 
 
-def make_annotation(path: Path, boxes: np.ndarray) -> Annotation:
-    """Apply the no-box rules to parsed ``x,y,w,h`` rows: non-finite or w/h <= 0 rows become NaN."""
+def make_annotation(path: Path, boxes: np.ndarray, locate: Locate = line_per_row) -> Annotation:
+    """Apply the row rules of ``tae.data.box_rules`` to parsed ``x,y,w,h`` ground-truth rows (NaN
+    and zero-size rows become no box); ``locate`` says where a row is in ``path``."""
     if len(boxes) == 0:
         raise DataFormatError(path, "annotation holds no boxes")
-    boxes = np.array(boxes, dtype=np.float64).reshape(-1, 4)
-    finite = np.isfinite(boxes).all(axis=1)
-    nonpositive = finite & ~valid_mask(boxes, "wh_positive")
-    boxes[~finite | nonpositive] = np.nan
-    return Annotation(path, boxes, tuple(int(i) for i in np.flatnonzero(nonpositive)))
+    checked = check_rows(boxes, path, locate, kind="ground_truth", lenient=_LENIENT.get(), hint=LENIENT_HINT)
+    if checked.lenient_rows:
+        where = [locate(row) for row, _ in checked.lenient_rows]
+        shown = ", ".join(f"{label}line {line}" if line is not None else label.rstrip(": ") for line, label in where[:5])
+        data_warning(f"{path}: {len(where)} row(s) with a negative size or NaN in some fields only read as no box "
+                     f"(lenient): {shown}{', ...' if len(where) > 5 else ''}")
+    return Annotation(path, checked.boxes, checked.zero_size_rows, locate)
 
 
 def _read_darklabel(
     path: Path, frames: SequenceOf[Path], object_id: str | None, first_frame: int
-) -> np.ndarray:
+) -> tuple[np.ndarray, dict[int, int]]:
+    """The ``(len(frames), 4)`` boxes of a DarkLabel export and the line of each annotated frame."""
     expected = "frame,class,id,x,y,w,h"
     if not frames:
         raise ValueError("darklabel annotations need the sequence's frames")
@@ -213,7 +234,7 @@ def _read_darklabel(
         boxes[index] = [_number(t, path, line, i + 4, expected) for i, t in enumerate(fields[3:7])]
     if not seen:
         raise DataFormatError(path, f"no rows for object id {object_id!r}" if object_id is not None else "no rows")
-    return boxes
+    return boxes, seen
 
 
 def read_attribute_file(path: str | Path, names: SequenceOf[str]) -> dict[str, bool]:
@@ -381,14 +402,17 @@ def build_sequence(
     category: str | None = None,
     fps: float = 30.0,
 ) -> Sequence:
-    """A ``Sequence`` from listed frames and parsed boxes: counts w/h<=0 rows, warns and truncates
-    on a frame/box count mismatch, and reads the frame size from the first frame's header."""
+    """A ``Sequence`` from listed frames and parsed boxes: reads the frame size from the first
+    frame's header and checks the boxes against it (``tae.data.box_rules.check_extent``), counts
+    zero-size rows, and warns and truncates on a frame/box count mismatch."""
     report = _REPORT.get()
     boxes = annotation.boxes
+    frame_size = image_size(frames[0])
+    check_extent(boxes, frame_size, annotation.path, annotation.locate)
     keep = min(len(frames), len(boxes))
-    nonpositive = sum(1 for row in annotation.nonpositive_rows if row < keep)
-    if nonpositive and report is not None:
-        report.nonpositive_rows[name] = nonpositive
+    zero_size = sum(1 for row in annotation.zero_size_rows if row < keep)
+    if zero_size and report is not None:
+        report.zero_size_rows[name] = zero_size
     if len(frames) != len(boxes):
         data_warning(
             f"{name}: {len(frames)} frames in {Path(frames[0]).parent} but {len(boxes)} boxes in "
@@ -403,6 +427,29 @@ def build_sequence(
         gt=boxes,
         attributes=dict(attributes or {}),
         category=category,
-        frame_size=image_size(frames[0]),
+        frame_size=frame_size,
         fps=float(fps),
     )
+
+
+FrameCheck = Literal["header", "decode"]
+"""``header``: every frame file is whole (``tae.data.frames.frame_damage``: not empty, not truncated,
+an image) and of its sequence's size, read from its header; ``decode``: and it decodes in full."""
+
+
+def check_benchmark_frames(benchmark: Benchmark, check: FrameCheck = "header") -> None:
+    """Check every frame (and every extra frame: ``high``, ``low2``, ``light``) of ``benchmark``
+    (see :data:`FrameCheck`); the first bad one is a ``DataFormatError`` naming it and the fault."""
+    if check not in ("header", "decode"):
+        raise ValueError(f"verify_frames must be header or decode, got {check!r}")
+    work = [(seq, paths) for seq in benchmark for paths in (seq.frames, *seq.extra_frames.values())]
+    total = sum(len(paths) for _, paths in work)
+    with tqdm(total=total, desc=f"check frames ({check})", unit="frame", dynamic_ncols=True,
+              disable=total < 5000) as bar:
+        for seq, paths in work:
+            for path in paths:
+                size = check_frame(path, decode=check == "decode")
+                if seq.frame_size is not None and size != tuple(seq.frame_size):
+                    raise DataFormatError(path, f"frame of sequence {seq.name!r} is {size[0]}x{size[1]}, expected "
+                                          f"{seq.frame_size[0]}x{seq.frame_size[1]} like the sequence's first frame")
+            bar.update(len(paths))

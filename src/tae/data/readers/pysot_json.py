@@ -8,7 +8,8 @@ The file holds one object per video:
 
 ``img_names`` are relative to the benchmark root (or to ``image_root`` under it) and may not
 escape it, neither by name nor through a symbolic link (the resolved path is checked). A missing
-box is ``NaN`` (pysot-toolkit's own files) or ``null`` in ``gt_rect``. The optional LaSOT-style
+box is ``NaN`` (pysot-toolkit's own files) or ``null`` in ``gt_rect``, and each row obeys
+``tae.data.box_rules`` (errors name the video, the row and the video's line). The optional LaSOT-style
 ``absent`` list (one 0/1 per frame, 1 = target visible) turns frames marked 0 into no-box frames.
 A key given twice in one object (a video, or a field of a video) is an error, not "the last wins".
 """
@@ -34,6 +35,7 @@ from tae.data.readers.common import (
     resolve_splits,
 )
 from tae.data.sequence import Benchmark
+from tae.data.text import read_text
 from tae.errors import DataFormatError
 
 REQUIRED_KEYS = ("video_dir", "init_rect", "img_names", "gt_rect")
@@ -125,11 +127,11 @@ def read_pysot_json(
     if not root.is_dir():
         raise DataFormatError(root, "benchmark root does not exist (set dataset.root)")
     path = _find_json(root, json, name)
+    if not path.is_file():
+        raise DataFormatError(path, "JSON file does not exist")
+    text = read_text(path)
     try:
-        text = path.read_text(encoding="utf-8")
         data = jsonlib.loads(text, object_pairs_hook=_unique_keys)
-    except FileNotFoundError:
-        raise DataFormatError(path, "JSON file does not exist") from None
     except jsonlib.JSONDecodeError as err:
         raise DataFormatError(path, f"invalid JSON ({err.msg})", line=err.lineno) from None
     except _DuplicateKey as err:
@@ -170,7 +172,9 @@ def read_pysot_json(
         attr = entry.get("attr") or []
         if not isinstance(attr, list):
             raise DataFormatError(path, f"video {video!r}: attr must be a list of attribute names", line=line)
-        built[video] = (frames, make_annotation(path, boxes), [str(a) for a in attr])
+        label = f"video {video!r}: gt_rect"
+        built[video] = (frames, make_annotation(path, boxes, lambda row, line=line, label=label: (line, f"{label}[{row}]: ")),
+                        [str(a) for a in attr])
     if attribute_names is None:
         attribute_names = sorted({a for _, _, attr in built.values() for a in attr})
     known = set(attribute_names)

@@ -9,21 +9,27 @@ Formats:
   ``% bbGt version=3`` line, then one object per line, ``label left top width height`` and seven
   flags. ``object`` picks one object per image.
 
-Boxes are ``x,y,w,h`` in pixels of the image, 0-based, used as written.
+Boxes are ``x,y,w,h`` in pixels of the image, 0-based, used as written; each obeys
+``tae.data.box_rules`` with w and h > 0 and the box overlapping its image (an error names the
+file, line and rule). Files are text as ``tae.data.text`` reads it (UTF-8, a byte-order mark and
+any line ends accepted).
 """
 
 from __future__ import annotations
 
 import csv
+import io
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
 import numpy as np
 
+from tae.data.box_rules import check_extent, check_rows
 from tae.data.frames import FRAME_EXTENSIONS, image_size
 from tae.data.index import safe_join
 from tae.data.readers.common import data_warning
+from tae.data.text import read_text
 from tae.errors import DataFormatError
 
 StillsFormat = Literal["csv", "exdark"]
@@ -42,13 +48,14 @@ class Still:
 
 
 def _checked_box(values: list[float], size: tuple[int, int], source: Path, line: int) -> tuple[float, float, float, float]:
-    x, y, w, h = values
-    if not (np.isfinite(values).all() and w > 0 and h > 0):
-        raise DataFormatError(source, f"expected a box with finite x,y and w,h > 0, got {values}", line=line)
-    width, height = size
-    if x >= width or y >= height or x + w <= 0 or y + h <= 0:
-        raise DataFormatError(source, f"box {values} lies outside the {width}x{height} image", line=line)
-    return (float(x), float(y), float(w), float(h))
+    """The box of one still under ``tae.data.box_rules``: finite, w and h > 0, overlapping the image."""
+    def locate(row: int) -> tuple[int, str]:
+        return line, ""
+
+    box = check_rows(np.array([values], dtype=np.float64), source, locate, kind="still").boxes
+    check_extent(box, size, source, locate, first_box="required")
+    x, y, w, h = (float(v) for v in box[0])
+    return (x, y, w, h)
 
 
 def _image(images: Path, relative: str, source: Path, line: int) -> tuple[Path, tuple[int, int]]:
@@ -62,8 +69,7 @@ def read_csv_stills(images: Path, annotations: Path) -> list[Still]:
     """Stills from a ``file,x,y,w,h[,class][,width,height]`` CSV with a header row."""
     if not annotations.is_file():
         raise DataFormatError(annotations, "annotation file does not exist (set dataset.annotations)")
-    with annotations.open(newline="", encoding="utf-8") as handle:
-        rows = list(csv.reader(handle))
+    rows = list(csv.reader(io.StringIO(read_text(annotations), newline="")))
     if not rows:
         raise DataFormatError(annotations, "empty file; expected a header row file,x,y,w,h", line=1)
     header = [c.strip().lower() for c in rows[0]]
@@ -99,7 +105,7 @@ def read_csv_stills(images: Path, annotations: Path) -> list[Still]:
 
 
 def _read_bbgt(path: Path) -> list[tuple[str, list[float], int]]:
-    lines = path.read_text(encoding="utf-8", errors="replace").splitlines()
+    lines = read_text(path).splitlines()
     if not lines or not lines[0].strip().startswith("% bbGt"):
         raise DataFormatError(path, f"expected the header {BBGT_HEADER!r}", line=1)
     objects = []
