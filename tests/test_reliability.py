@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -468,15 +469,21 @@ _FULL_DISK = textwrap.dedent("""
 """)
 
 
-def test_a_full_disk_leaves_no_temp_file_and_loses_no_failure(tmp_path):
+@pytest.mark.parametrize("debug", [False, True])
+def test_a_full_disk_leaves_no_temp_file_and_loses_no_failure(tmp_path, debug):
     env = {**os.environ, "PYTHONPATH": f"{SRC}{os.pathsep}{TESTS}", "OMP_NUM_THREADS": "1", "PYTHONDONTWRITEBYTECODE": "1"}
+    env.pop("HYDRA_FULL_ERROR", None)
+    env["TAE_DEBUG"] = "1" if debug else "0"
     proc = subprocess.run([sys.executable, "-c", _FULL_DISK, str(tmp_path)], env=env, capture_output=True, text=True,
                           timeout=300)
     root = tmp_path / "data" / "enhanced" / "tiny" / "gamma"
     assert proc.returncode == 1, proc.stderr[-3000:]
-    assert f"tae: cannot write {root / 'failures.log'} (File too large); the failures follow" in proc.stderr
-    assert "== seq0" in proc.stderr and "== seq1" in proc.stderr and "OSError: [Errno 27] File too large" in proc.stderr
-    assert proc.stderr.rstrip().endswith(f"tae enhance: 2 sequence(s) failed: seq0, seq1 (tracebacks printed above; "
+    tail = "the tracebacks follow" if debug else "TAE_DEBUG=1 prints the tracebacks"
+    assert f"tae: cannot write {root / 'failures.log'} (File too large); {tail}" in proc.stderr
+    for seq in ("seq0", "seq1"):  # one line per sequence, naming the file that could not be written
+        assert re.search(rf"^tae enhance: {seq}: {re.escape(str(root / seq))}/\S+: File too large$", proc.stderr, re.M)
+    assert ("OSError: [Errno 27] File too large" in proc.stderr) == debug and ("Traceback" in proc.stderr) == debug
+    assert proc.stderr.rstrip().endswith(f"tae enhance: 2 sequence(s) failed: seq0, seq1 (tracebacks not kept: "
                                          f"{root / 'failures.log'} could not be written)")
     assert root.is_dir() and not [p for p in root.rglob("*") if p.name.endswith(".tmp") or p.name == ".tae.lock"]
     assert not list(root.glob("*_time.txt"))  # nothing is marked finished

@@ -91,8 +91,10 @@ def test_a_failing_sequence_is_isolated_and_named(tmp_path, bench, capsys):
     assert code == 1
     err = capsys.readouterr().err
     assert "1 sequence(s) failed: seq1" in err and "failures.log" in err
+    # the summary names the frame and what is wrong with it, not only the log
+    assert f"tae track: seq1: {bench['seq1'].frames[4]}: cannot decode frame: not a JPEG, PNG or BMP file" in err
     log = (out / "failures.log").read_text()
-    assert "== seq1" in log and "Traceback" in log and "cannot decode image" in log and "0005.png" in log
+    assert "== seq1" in log and "Traceback" in log and "cannot decode frame" in log and "0005.png" in log
     assert sorted(_texts(out)) == ["seq0.txt", "seq2.txt"]
     assert json.loads((out / "summary.json").read_text())["sequences_missing"] == ["seq1"]
     # once the data is fixed, a rerun does only seq1 and clears the log

@@ -1,7 +1,8 @@
 """Atomic file replacement: write a temp file in the destination's folder, then ``os.replace``.
 
 A reader sees the old file or the new one, never a partial one; on any error (a full disk, a
-kill by SIGTERM or Ctrl-C) the temp file is removed before the error propagates. The temp file
+kill by SIGTERM or Ctrl-C) the temp file is removed before the error propagates (a system error then
+names the destination, not the hidden temp file). The temp file
 lives beside the destination, so the final rename never crosses a filesystem (where a "move"
 would be a copy that a kill or a full disk can cut short).
 """
@@ -40,6 +41,11 @@ def replacing(path: str | Path, durable: bool = False) -> Iterator[Path]:
         if durable:
             _fsync(tmp)
         os.replace(tmp, path)
+    except OSError as err:
+        tmp.unlink(missing_ok=True)
+        if err.filename is None or Path(err.filename) == tmp:  # a write's error names no file, or the hidden temp
+            raise OSError(err.errno, err.strerror or str(err), str(path)) from err
+        raise
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
