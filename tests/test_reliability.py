@@ -361,12 +361,15 @@ def test_a_checkpoint_write_that_fails_leaves_the_old_file_and_no_temp(tmp_path,
     io.save_checkpoint({"state_dict": {}, "epoch": 0, "global_step": 1}, path)
     before = path.read_bytes()
 
-    def full_disk(obj, target, *args, **kwargs):
-        Path(target).write_bytes(b"PK\x03\x04 partial")
-        raise OSError(28, "No space left on device")
+    real_save = torch.save
+
+    def full_disk(obj, target, *args, **kwargs):  # torch's zip writer, on a write that fails
+        real_write = target.handle.write
+        target.handle.write = lambda data: (real_write(data[:8]), exec("raise OSError(28, 'No space left on device')"))
+        real_save(obj, target, *args, **kwargs)
 
     monkeypatch.setattr(torch, "save", full_disk)
-    with pytest.raises(OSError, match="No space left"):
+    with pytest.raises(OSError, match=r"\[Errno 28\] No space left on device: '.*last.ckpt'"):
         io.save_checkpoint({"state_dict": {}, "epoch": 1, "global_step": 2}, path)
     assert path.read_bytes() == before and list(tmp_path.iterdir()) == [path]
 

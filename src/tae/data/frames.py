@@ -56,6 +56,8 @@ def _damage(f: BinaryIO, size: int) -> str | None:
     if head.startswith(_JPEG):
         scan = _jpeg_scan_start(f)
         if scan is None:
+            if f.tell() >= size:
+                return f"truncated JPEG: the file ends inside its header, before any image data ({size} bytes)"
             return f"broken JPEG: no image data (the markers of its header end before a scan; {size} bytes)"
         f.seek(max(scan, size - TAIL_BYTES))
         if _JPEG_END not in f.read():  # entropy-coded data never holds FF D9: the first one after the scan ends it

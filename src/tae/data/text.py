@@ -40,8 +40,9 @@ def decode_text(path: str | Path, data: bytes) -> str:
         text = data.decode("utf-8")
     except UnicodeDecodeError as err:
         line, column = _position(data, err.start)
-        raise DataFormatError(path, f"not UTF-8 text: byte 0x{data[err.start]:02X} at column {column} is {err.reason} "
-                              f"(a Latin-1, GBK or other legacy encoding?); {SAVE_AS}", line=line) from None
+        raise DataFormatError(path, f"not UTF-8 text: byte 0x{data[err.start]:02X} at column {column} cannot be "
+                              f"decoded ({err.reason}; a Latin-1, GBK or other legacy encoding?); {SAVE_AS}",
+                              line=line) from None
     nul = text.find("\x00")
     if nul >= 0:
         raise DataFormatError(path, "holds a NUL byte, which no text file has (UTF-16 without a byte-order mark, "

@@ -65,6 +65,42 @@ def _leaves(node: Any, prefix: str = "") -> Iterator[tuple[str, Any]]:
         yield prefix[:-1], node
 
 
+def resolve(cfg: DictConfig, source: str | Path) -> None:
+    """``OmegaConf.resolve(cfg)``; an interpolation that cannot be resolved (``${paths.nosuch}``) is a
+    :class:`ConfigError` naming ``source`` and the key that holds it."""
+    from omegaconf.errors import OmegaConfBaseException
+
+    try:
+        OmegaConf.resolve(cfg)
+    except OmegaConfBaseException as err:
+        held = next((key for key in _interpolated_keys(cfg) if not _resolves(cfg, key)), None)
+        where = ""
+        if held:
+            parent, _, leaf = held.rpartition(".")
+            node = OmegaConf.select(cfg, parent, throw_on_resolution_failure=False) if parent else cfg
+            where = f"{held}={node._get_node(leaf)._value()}: "
+        raise ConfigError(f"{source}: {where}{str(err).splitlines()[0]}") from None
+
+
+def _interpolated_keys(node: Any, prefix: str = "") -> Iterator[str]:
+    if isinstance(node, DictConfig):
+        for key in node.keys():
+            if OmegaConf.is_interpolation(node, key):
+                yield f"{prefix}{key}"
+            elif not OmegaConf.is_missing(node, key):
+                yield from _interpolated_keys(node[key], f"{prefix}{key}.")
+
+
+def _resolves(cfg: DictConfig, key: str) -> bool:
+    from omegaconf.errors import OmegaConfBaseException
+
+    try:
+        OmegaConf.select(cfg, key)
+    except OmegaConfBaseException:
+        return False
+    return True
+
+
 def check_ranges(cfg: DictConfig) -> None:
     """Every setting named in :data:`RULES` is of its type and in its range (or null)."""
     for key, value in _leaves(cfg):

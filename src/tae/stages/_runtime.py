@@ -97,13 +97,15 @@ def enhanced_root(cfg: DictConfig, benchmark: Benchmark, label: str) -> Path:
 
 
 def raise_failures(failures: dict[str, Any], log: Path, log_written: bool = True,
-                   reasons: dict[str, str] | None = None) -> None:
+                   reasons: dict[str, str] | None = None, notes: list[str] | None = None) -> None:
     """Raise ``SequencesFailed``: one line per failed sequence with its reason (the file at fault
-    and what is wrong with it), then one naming them all and where their tracebacks are."""
+    and what is wrong with it), one per ``note`` (another output that could not be written), then
+    one naming them all and where their tracebacks are."""
     if failures:
         names = ", ".join(sorted(failures))
         where = f"in {log}" if log_written else f"not kept: {log} could not be written"
         lines = [f"{name}: {(reasons or {}).get(name, 'failed')}" for name in sorted(failures)]
+        lines += list(notes or [])
         raise SequencesFailed("\n".join([*lines, f"{len(failures)} sequence(s) failed: {names} (tracebacks {where})"]))
 
 

@@ -30,6 +30,7 @@ from tae.stages._checks import (
     check_ranges,
     checked_compose,
     hydra_errors,
+    resolve,
 )
 
 CONFIG_NAME = "config"
@@ -94,7 +95,7 @@ def load_params(path: str | Path, overrides: list[str] | None = None) -> DictCon
         merged = OmegaConf.merge(cfg, OmegaConf.from_dotlist([o.lstrip("+") for o in dotted]))
         check_override_types(cfg, merged, dotted)
         cfg = merged
-    OmegaConf.resolve(cfg)
+    resolve(cfg, path)
     check_ranges(cfg)
     return cfg  # type: ignore[return-value]
 

@@ -101,19 +101,20 @@ def run(cfg: DictConfig) -> TrackOutcome:
         outcome = run_tracking(jobs, out_dir, meta, int(stage.n_jobs), stage.get("torch_threads"), bool(stage.force),
                                bool(stage.isolate))
         summary = outcome.summary
-        if run:
+        if run and summary:
             prefix = f"track/{benchmark.name}/{probe.label}/{label}"
             run.log_metrics({f"{prefix}/fps_tracker": summary["fps_tracker"], f"{prefix}/fps_total": summary["fps_total"],
                              f"{prefix}/frames": summary["frames"], f"{prefix}/failed": len(outcome.failures)})
             run.log_artifact(out_dir / "summary.json")
-    fps = ", ".join(f"{key} {summary[key]:.1f}" for key in ("fps_tracker", "fps_total") if summary[key] is not None)
+    fps = ", ".join(f"{key} {summary[key]:.1f}" for key in ("fps_tracker", "fps_total") if summary.get(key) is not None)
     print(f"tae track: {len(outcome.ran)} run, {len(outcome.skipped)} already finished, "
           f"{len(outcome.failures)} failed -> {out_dir}" + (f"; {fps}" if fps else ""))
-    conventions = Counter(r["first_frame"] for r in summary["reports"].values() if "first_frame" in r)
+    conventions = Counter(r["first_frame"] for r in summary.get("reports", {}).values() if "first_frame" in r)
     if conventions:
         print("tae track: first-frame convention of the imported files: "
               + ", ".join(f"{name} x{count}" for name, count in sorted(conventions.items())))
-    raise_failures(outcome.failures, out_dir / "failures.log", outcome.failure_log_written, outcome.reasons)
+    raise_failures(outcome.failures, out_dir / "failures.log", outcome.failure_log_written, outcome.reasons,
+                   [outcome.summary_error] if outcome.summary_error else [])
     return outcome
 
 

@@ -37,7 +37,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from tae.data import Sequence, write_json_atomic, write_lines_atomic
-from tae.errors import DataFormatError
+from tae.errors import DataFormatError, describe_os_error
 from tae.jobs import inputs_fingerprint, output_lock, run_jobs, write_failure_log
 from tae.trackers.base import Hook, Tracker
 
@@ -225,6 +225,8 @@ class TrackOutcome:
     reasons: dict[str, str] = field(default_factory=dict)
     summary: dict[str, Any] = field(default_factory=dict)
     failure_log_written: bool = True
+    summary_error: str | None = None
+    """Why ``summary.json`` could not be written (only kept when sequences failed too)."""
 
 
 def run_tracking(
@@ -253,5 +255,10 @@ def run_tracking(
         result.ran = sorted(outcome.results)
         result.failures = outcome.failures
         result.reasons = outcome.reasons
-        result.summary = summarise(out_dir, jobs, meta)
+        try:
+            result.summary = summarise(out_dir, jobs, meta)
+        except OSError as err:  # the disk that failed the sequences fails the summary too: name them first
+            if not outcome.failures:
+                raise
+            result.summary_error = describe_os_error(err)
     return result

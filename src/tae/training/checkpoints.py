@@ -22,6 +22,24 @@ from tae.errors import ConfigError
 LIGHTNING_KEYS = ("state_dict", "epoch", "global_step")
 
 
+class _WriteErrors:
+    """A file torch writes its zip archive to, keeping the ``OSError`` of a failed write (a full
+    disk), which torch's writer turns into a ``RuntimeError`` that does not say why."""
+
+    def __init__(self, handle: Any) -> None:
+        self.handle, self.error = handle, None
+
+    def write(self, data: bytes) -> int:
+        try:
+            return self.handle.write(data)
+        except OSError as err:
+            self.error = err
+            raise
+
+    def flush(self) -> None:
+        self.handle.flush()
+
+
 class AtomicCheckpointIO(TorchCheckpointIO):
     """``TorchCheckpointIO`` that writes atomically and durably, and validates what it resumes from.
 
@@ -38,8 +56,14 @@ class AtomicCheckpointIO(TorchCheckpointIO):
             raise TypeError(f"{type(self).__name__} takes no storage_options")
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        with replacing(path, durable=True) as tmp:
-            torch.save(checkpoint, tmp)
+        with replacing(path, durable=True) as tmp, tmp.open("wb") as handle:
+            sink = _WriteErrors(handle)
+            try:
+                torch.save(checkpoint, sink)
+            except RuntimeError:
+                if sink.error is not None:  # torch reports a failed write as "unexpected pos ..."; say why
+                    raise sink.error from None
+                raise
 
     def load_checkpoint(self, path: Any, map_location: Callable | None = lambda storage, loc: storage,
                         weights_only: bool | None = None) -> dict[str, Any]:

@@ -173,7 +173,8 @@ def fit(
     last = out_dir / "last.ckpt"
     ckpt_path = str(last) if resume and last.is_file() else None
     if ckpt_path:
-        check_resume(last, read_training_checkpoint(last, shapes), module.hparams, epochs,
+        # settings first: they name the key; another model's weights are then refused by AtomicCheckpointIO
+        check_resume(last, read_training_checkpoint(last), module.hparams, epochs,
                      int(options.get("max_steps", -1) or -1), names=setting_names)
     elif resume:
         rank_zero_info(f"resume=true: no {last} yet; training from the start")
