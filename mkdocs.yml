@@ -75,6 +75,7 @@ nav:
       - OPE scoring: reference/ope.md
       - Tables, plots and DVC: reference/reports.md
       - Bad input and faults: reference/reliability.md
+      - Checked where it enters: reference/input-checks.md
       - Project layout: reference/layout.md
       - Tests and development: reference/development.md
       - API:

@@ -3,7 +3,8 @@
 Builds the tree in a temporary folder (``Sequences/<seq>/00001.jpg`` + ``anno_revise/<seq>.txt``,
 under ``UAVDark135_TSP_out/``) from one small JPEG per sequence hard-linked to its every frame path (so the tree
 costs almost no disk), then times the prepare stage end to end (listing, annotation parsing,
-first-frame headers, index.json and report.md) and loading the index back, and prints the figures.
+the check of every frame's header and end, index.json and report.md) and loading the index back,
+and prints the figures.
 
     PYTHONPATH=src python benchmarks/prepare_speed.py [--repeat 3]
 """

@@ -22,6 +22,8 @@ from pathlib import Path
 import layouts
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from tae.data import write_frame
 from tae.data.frames import check_frame, read_frame
@@ -327,6 +329,20 @@ def test_truncated_png_and_bmp_frames_are_named(tmp_path, ext, message):
     for check in (check_frame, read_frame):
         with pytest.raises(DataFormatError, match=rf"a{re.escape(ext)}: .*{message}"):
             check(path)
+
+
+@settings(max_examples=20, deadline=None)
+@given(width=st.integers(1, 300), height=st.integers(1, 300), ext=st.sampled_from([".jpg", ".png", ".bmp"]),
+       progressive=st.booleans())
+def test_the_header_check_reads_the_size_pil_reads(tmp_path_factory, width, height, ext, progressive):
+    import cv2
+
+    from tae.data.frames import image_size
+
+    path = tmp_path_factory.mktemp("frame") / f"f{ext}"
+    flags = [cv2.IMWRITE_JPEG_PROGRESSIVE, int(progressive)] if ext == ".jpg" else []
+    cv2.imwrite(str(path), np.full((height, width, 3), 90, np.uint8), flags)
+    assert check_frame(path) == image_size(path) == (width, height)
 
 
 def test_verify_frames_decode_finds_damage_the_header_check_cannot(tmp_path, capsys):

@@ -6,12 +6,12 @@ Per row (:func:`check_rows`), before the frame size is known:
 - ``NaN`` in all four fields: no box (UAV123's "fully occluded or outside the frame", pysot JSON's
   ``NaN`` or ``null``); ``NaN`` in some fields only is an error;
 - an infinite value is an error;
-- ``w < 0`` or ``h < 0`` is an error: no published convention writes a negative size. With
+- ``w < 0`` or ``h < 0`` is an error: no published convention gives a negative size a meaning. With
   ``lenient`` such a row (and a part-``NaN`` one) is read as no box and named in a warning: LaSOT
   needs it (``lion-5`` frame 553 is ``1,1,-1,-1``, ``tiger-6`` frame 118 is ``613,731,247,-11``:
   boxes of fully occluded frames), as does GOT-10k's train split;
-- ``w == 0`` or ``h == 0`` (``0,0,0,0`` included): in ground truth, no box (LaSOT's and GOT-10k's
-  absent rows, the all-zero rows the vision4robotics loaders accept); in a result file, kept as the
+- ``w == 0`` or ``h == 0`` (``0,0,0,0`` included): in ground truth, no box (the all-zero rows the
+  vision4robotics loaders accept for a frame without the target); in a result file, kept as the
   tracker wrote it (a tracker's "lost", scored as the evaluation protocol says); in a still, an error.
 
 With the frame size (:func:`check_extent`):

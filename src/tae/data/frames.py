@@ -4,11 +4,10 @@ adds a full decode on request)."""
 
 from __future__ import annotations
 
-import io
 import os
 import re
+from collections.abc import Callable
 from pathlib import Path
-from typing import BinaryIO
 
 import cv2
 import numpy as np
@@ -27,56 +26,100 @@ _JPEG, _PNG, _BMP = b"\xff\xd8", b"\x89PNG\r\n\x1a\n", b"BM"
 _JPEG_END, _PNG_END = b"\xff\xd9", b"IEND\xaeB`\x82"
 
 
-def _jpeg_scan_start(f: BinaryIO) -> int | None:
-    """Offset of the first scan's data: the markers before it are walked by their lengths."""
-    f.seek(2)
+_JPEG_FRAMES = frozenset(b"\xc0\xc1\xc2\xc3\xc5\xc6\xc7\xc9\xca\xcb\xcd\xce\xcf")  # SOFn: the frame's size
+Size = tuple[int, int]
+ReadAt = Callable[[int, int], bytes]  # (offset, count) -> the bytes there (fewer at the end)
+
+
+class _Bytes:
+    """Random access to an image file's bytes, its first block kept (its header is read from it)."""
+
+    def __init__(self, read_at: ReadAt, length: int, block: int = 4096) -> None:
+        self.read_at, self.length, self.head = read_at, length, read_at(0, block)
+
+    def at(self, offset: int, count: int) -> bytes:
+        if offset + count <= len(self.head):
+            return self.head[offset:offset + count]
+        return self.read_at(offset, count)
+
+
+def _jpeg_header(data: _Bytes) -> tuple[int | None, Size | None, bool]:
+    """(offset of the first scan's data, (width, height) of its frame header, whether the file
+    ended first), walking the markers before the scan by their lengths."""
+    pos, size = 2, None
     while True:
-        if f.read(1) != b"\xff":
-            return None
-        marker = f.read(1)
-        while marker == b"\xff":  # fill bytes
-            marker = f.read(1)
-        if not marker or marker == b"\xd9":
-            return None
-        if marker == b"\xda":
-            return f.tell()
-        if marker == b"\x01" or b"\xd0" <= marker <= b"\xd7":  # markers without a length
+        marker = data.at(pos, 2)
+        if len(marker) < 2:
+            return None, size, True
+        if marker[0] != 0xFF:
+            return None, size, False
+        while marker[1] == 0xFF:  # fill bytes
+            pos += 1
+            marker = data.at(pos, 2)
+            if len(marker) < 2:
+                return None, size, True
+        code, pos = marker[1], pos + 2
+        if code == 0xD9:
+            return None, size, False
+        if code == 0xDA:
+            return pos, size, False
+        if code == 0x01 or 0xD0 <= code <= 0xD7:  # markers without a length
             continue
-        length = f.read(2)
+        length = data.at(pos, 2)
         if len(length) < 2:
-            return None
-        f.seek(int.from_bytes(length, "big") - 2, os.SEEK_CUR)
+            return None, size, True
+        if code in _JPEG_FRAMES:
+            payload = data.at(pos + 2, 5)  # precision, height, width
+            if len(payload) == 5:
+                size = (int.from_bytes(payload[3:5], "big"), int.from_bytes(payload[1:3], "big"))
+        pos += int.from_bytes(length, "big")
 
 
-def _damage(f: BinaryIO, size: int) -> str | None:
-    """What is wrong with the structure of the image file ``f`` of ``size`` bytes; None when whole."""
-    if size == 0:
-        return "empty file (0 bytes)"
-    head = f.read(16)
+def _inspect(read_at: ReadAt, length: int) -> tuple[str | None, Size | None]:
+    """(what is wrong with the structure of an image file of ``length`` bytes, None when it is
+    whole; its (width, height) where its header gives it)."""
+    if length == 0:
+        return "empty file (0 bytes)", None
+    data = _Bytes(read_at, length)
+    head = data.head[:26]
     if head.startswith(_JPEG):
-        scan = _jpeg_scan_start(f)
+        scan, size, ended = _jpeg_header(data)
         if scan is None:
-            if f.tell() >= size:
-                return f"truncated JPEG: the file ends inside its header, before any image data ({size} bytes)"
-            return f"broken JPEG: no image data (the markers of its header end before a scan; {size} bytes)"
-        f.seek(max(scan, size - TAIL_BYTES))
-        if _JPEG_END not in f.read():  # entropy-coded data never holds FF D9: the first one after the scan ends it
-            return f"truncated JPEG: its image data has no end-of-image marker FF D9 ({size} bytes)"
-        return None
+            if ended:
+                return f"truncated JPEG: the file ends inside its header, before any image data ({length} bytes)", size
+            return f"broken JPEG: no image data (the markers of its header end before a scan; {length} bytes)", size
+        start = max(scan, length - TAIL_BYTES)
+        if _JPEG_END not in data.at(start, length - start):  # entropy-coded data never holds FF D9: it ends the scan
+            return f"truncated JPEG: its image data has no end-of-image marker FF D9 ({length} bytes)", size
+        return None, size
     if head.startswith(_PNG):
-        f.seek(max(0, size - TAIL_BYTES))
-        return None if _PNG_END in f.read() else f"truncated PNG: no IEND chunk at its end ({size} bytes)"
-    if head.startswith(_BMP) and len(head) >= 6:
+        size = (int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")) if head[12:16] == b"IHDR" else None
+        start = max(0, length - TAIL_BYTES)
+        whole = _PNG_END in data.at(start, length - start)
+        return (None if whole else f"truncated PNG: no IEND chunk at its end ({length} bytes)"), size
+    if head.startswith(_BMP) and len(head) >= 26:
         declared = int.from_bytes(head[2:6], "little")
-        return None if size >= declared else f"truncated BMP: {size} of the {declared} bytes its header declares"
-    return f"not a JPEG, PNG or BMP file (it starts with {head[:8].hex(' ').upper()})"
+        size = None
+        if int.from_bytes(head[14:18], "little") >= 40:  # a BITMAPINFOHEADER or later: 32-bit sizes
+            size = (abs(int.from_bytes(head[18:22], "little", signed=True)),
+                    abs(int.from_bytes(head[22:26], "little", signed=True)))
+        damage = None if length >= declared else f"truncated BMP: {length} of the {declared} bytes its header declares"
+        return damage, size
+    return f"not a JPEG, PNG or BMP file (it starts with {head[:8].hex(' ').upper()})", None
+
+
+def _inspect_file(path: str | Path) -> tuple[str | None, Size | None]:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        return _inspect(lambda offset, count: os.pread(fd, count, offset), os.fstat(fd).st_size)
+    finally:
+        os.close(fd)
 
 
 def frame_damage(path: str | Path) -> str | None:
     """What is wrong with the structure of frame file ``path`` (empty, truncated, not an image),
     read from its header and its last :data:`TAIL_BYTES` bytes only; None when it is whole."""
-    with open(path, "rb") as f:
-        return _damage(f, os.fstat(f.fileno()).st_size)
+    return _inspect_file(path)[0]
 
 
 def read_frame(path: str | Path) -> np.ndarray:
@@ -86,23 +129,25 @@ def read_frame(path: str | Path) -> np.ndarray:
         data = Path(path).read_bytes()
     except (FileNotFoundError, IsADirectoryError):
         raise DataFormatError(path, "frame file does not exist") from None
-    damage = _damage(io.BytesIO(data), len(data))
+    damage = _inspect(lambda offset, count: data[offset:offset + count], len(data))[0]
     bgr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR) if damage is None else None
     if bgr is None:
         raise DataFormatError(path, f"cannot decode frame: {damage or 'the decoder refuses its data (corrupt)'}")
     return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
 
 
-def check_frame(path: str | Path, decode: bool = False) -> tuple[int, int]:
-    """``(width, height)`` of frame file ``path`` after checking it is whole (:func:`frame_damage`;
-    ``decode``: and that it decodes in full); a :class:`DataFormatError` names the file and the fault."""
+def check_frame(path: str | Path, decode: bool = False) -> Size:
+    """``(width, height)`` of frame file ``path`` after checking it is whole (:func:`frame_damage`,
+    in the same pass that reads the size from the header; ``decode``: and that it decodes in full);
+    a :class:`DataFormatError` names the file and the fault."""
     try:
-        damage = frame_damage(path)
-    except FileNotFoundError:
+        damage, size = _inspect_file(path)
+    except (FileNotFoundError, IsADirectoryError):
         raise DataFormatError(path, "frame file does not exist") from None
     if damage is not None:
         raise DataFormatError(path, damage)
-    size = image_size(path)
+    if size is None or decode:
+        size = image_size(path)
     if decode:
         try:
             with Image.open(path) as im:
