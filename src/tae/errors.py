@@ -122,7 +122,8 @@ def user_message(err: BaseException) -> tuple[str, int] | None:
     if yaml is not None and isinstance(err, yaml.MarkedYAMLError):
         return describe_yaml_error(err), 2
     hydra = sys.modules.get("hydra.errors")
-    if hydra is not None and isinstance(err, hydra.HydraException):
+    # an InstantiationException wraps what a constructor raised: a bug keeps its traceback
+    if hydra is not None and isinstance(err, hydra.HydraException) and not isinstance(err, hydra.InstantiationException):
         cause = err.__cause__
         detail = f" ({_one_line(cause)})" if cause is not None and str(cause) not in str(err) else ""
         return _one_line(str(err)) + detail, 2
