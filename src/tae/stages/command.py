@@ -105,7 +105,8 @@ def stage_main(run: Callable[[DictConfig], Any], argv: list[str], prog: str) -> 
 def _stage_main(run: Callable[[DictConfig], Any], argv: list[str], prog: str) -> int:
     from omegaconf import OmegaConf
 
-    from tae.stages._checks import check_ranges
+    from tae.errors import hydra_raises
+    from tae.stages._checks import check_ranges, hydra_errors
     from tae.stages.config import CONFIG_NAME, compose, config_dir, load_params
 
     shown = stage_flags(stage_info_of(run), argv, prog)  # --help, --cfg, --info: print instead of running
@@ -133,8 +134,10 @@ def _stage_main(run: Callable[[DictConfig], Any], argv: list[str], prog: str) ->
 
         saved = sys.argv
         sys.argv = [f"tae {prog}"] + argv + [f"hydra.job.name={prog}"]
-        try:
-            hydra.main(config_path=str(config_dir()), config_name=CONFIG_NAME, version_base="1.3")(job)()
+        conf = config_dir()
+        try:  # the sweep's errors, Hydra's own included, reach exit_status and end in one line
+            with hydra_raises(), hydra_errors(argv, conf, lambda: compose([], conf)):
+                hydra.main(config_path=str(conf), config_name=CONFIG_NAME, version_base="1.3")(job)()
         finally:
             sys.argv = saved
         return 0

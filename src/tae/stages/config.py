@@ -15,7 +15,7 @@ from pathlib import Path
 from omegaconf import DictConfig, OmegaConf
 
 from tae.errors import ConfigError
-from tae.stages._checks import check_override_types, check_params_overrides, check_ranges, checked_compose
+from tae.stages._checks import check_override_types, check_params_overrides, check_ranges, checked_compose, resolve
 
 CONFIG_NAME = "config"
 
@@ -53,7 +53,14 @@ def compose(overrides: list[str] | None = None, config_path: Path | None = None)
 
 def load_params(path: str | Path, overrides: list[str] | None = None) -> DictConfig:
     """Read a composed ``params.yaml`` and apply overrides (group selections or dotted keys)."""
+    from tae.data.text import read_text
+
+    if Path(path).is_file():
+        read_text(path)  # not UTF-8 text: an error naming the file and the first bad byte's line
     cfg = OmegaConf.load(path)
+    if not isinstance(cfg, DictConfig) or not len(cfg):
+        raise ConfigError(f"{path}: expected a mapping of settings (a params.yaml composed by `tae compose`), got "
+                          + ("an empty file" if isinstance(cfg, DictConfig) else "a list"))
     check_params_overrides(cfg, list(overrides or []), config_dir())
     dotted = []
     for item in overrides or []:
@@ -72,6 +79,6 @@ def load_params(path: str | Path, overrides: list[str] | None = None) -> DictCon
         merged = OmegaConf.merge(cfg, OmegaConf.from_dotlist([o.lstrip("+") for o in dotted]))
         check_override_types(cfg, merged, dotted)
         cfg = merged
-    OmegaConf.resolve(cfg)
+    resolve(cfg, path)
     check_ranges(cfg)
     return cfg  # type: ignore[return-value]
