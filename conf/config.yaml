@@ -16,6 +16,7 @@ defaults:
   - pipeline: default
   - budget: cpu
   - launcher: basic
+  - cluster: default
   - experiment: null
   - optional local: default
 

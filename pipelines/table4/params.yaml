@@ -912,3 +912,59 @@ pipeline:
   - tae_lloc1_5
   - tae_lloc2_0
   untrained_in_use: []
+cluster:
+  executor: slurm
+  pipeline: .
+  targets: []
+  jobs: 0
+  submit_jobs: 1
+  folder: .cluster/%j
+  poll_s: 2.0
+  check_shared: true
+  setup: []
+  mlflow:
+    server: auto
+    host: 127.0.0.1
+    port: 0
+  resources:
+    train:
+      match:
+      - train*
+      gpus: 1
+      cpus: 8
+      mem_gb: 32
+      time_min: 720
+    enhance:
+      match:
+      - enhance*
+      gpus: 1
+      cpus: 4
+      mem_gb: 16
+      time_min: 120
+    track:
+      match:
+      - track*
+      gpus: 1
+      cpus: 4
+      mem_gb: 16
+      time_min: 240
+    prepare:
+      match:
+      - prepare*
+      gpus: 0
+      cpus: 4
+      mem_gb: 16
+      time_min: 120
+    report:
+      match:
+      - evaluate*
+      - report*
+      where: submit
+    default:
+      where: cluster
+      gpus: 0
+      cpus: 2
+      mem_gb: 8
+      time_min: 120
+      partition: null
+      slurm: {}

@@ -140,8 +140,16 @@ def pipeline_key(params_file: str | Path | None = None) -> str | None:
         return env
     if not os.environ.get("DVC_STAGE"):
         return None
+    return invocation_key(dvc_invocation(), params_file)
+
+
+def invocation_key(invocation: str, params_file: str | Path | None = None) -> str:
+    """The pipeline-run key of the process ``invocation`` (``<pid>@<start time>``) running the
+    pipeline of the cwd: a hash of it, the folder, the git SHA, the experiment name and the
+    pipeline's ``params.yaml``. ``tae cluster`` hands its own key to its cells (``$TAE_PIPELINE_RUN``),
+    which run on other nodes, under no ``dvc`` process."""
     digest = hashlib.sha1()
-    for part in (dvc_invocation(), str(Path.cwd().resolve()), git_sha(), os.environ.get("DVC_EXP_NAME", "")):
+    for part in (invocation, str(Path.cwd().resolve()), git_sha(), os.environ.get("DVC_EXP_NAME", "")):
         digest.update(part.encode() + b"\0")
     path = Path(params_file or "params.yaml")
     if path.is_file():
