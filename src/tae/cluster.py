@@ -222,6 +222,7 @@ def run_dag(
                 good.append(cell)
             else:
                 fail(cell, why)
+        launch()  # the freed slots take cells queued already, before recording takes its seconds
         refused = dict(record(good)) if good else {}
         for cell in good:
             if cell in refused:
