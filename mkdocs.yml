@@ -56,6 +56,7 @@ nav:
       - Add an enhancer: how-to/add-enhancer.md
       - Add a tracker: how-to/add-tracker.md
       - Add a benchmark: how-to/add-benchmark.md
+      - Run the study on a cluster: how-to/cluster.md
   - Reference:
       - Command line: reference/cli.md
       - "Running the study: keys, views, sweeps": reference/pipeline.md

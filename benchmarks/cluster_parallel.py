@@ -91,11 +91,11 @@ def main() -> int:
         serial, parallel = work / f"serial-{round_}", work / f"cluster-{round_}"
         same = boxes(serial) == boxes(parallel) and all(filecmp.cmp(serial / p, parallel / p, shallow=False)
                                                         for p in boxes(serial))
-        clean = all("up to date" in subprocess.run(["dvc", "status"], cwd=t, env=env(), capture_output=True,
+        clean = all("up to date" in subprocess.run(["dvc", "status", *TRACKING], cwd=t, env=env(), capture_output=True,
                                                    text=True).stdout for t in (serial, parallel))
         ratios.append(times["cluster"] / times["serial"])
         print(f"round {round_ + 1}: ratio {ratios[-1]:.2f} ({len(boxes(serial))} box files "
-              f"{'identical' if same else 'DIFFERENT'}; dvc status {'clean' if clean else 'NOT clean'} in both)")
+              f"{'identical' if same else 'DIFFERENT'}; `dvc status` of the tracking stages {'clean' if clean else 'NOT clean'} in both)")
         if not args.keep:
             shutil.rmtree(serial)
             shutil.rmtree(parallel)

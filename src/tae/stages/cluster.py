@@ -48,12 +48,23 @@ SHARED_CHECK = "shared-check"
 
 def dvc(args: Sequence[str], folder: Path, check: bool = True) -> subprocess.CompletedProcess:
     """``dvc <args>`` in ``folder``; a failure is a one-line ``UserError`` with DVC's own message."""
+    return dvc_all([args], folder, check)[0]
+
+
+def dvc_all(calls: Sequence[Sequence[str]], folder: Path, check: bool = True) -> list[subprocess.CompletedProcess]:
+    """Several ``dvc`` commands at once (each waits for DVC's repository lock, so their start-ups
+    overlap and their locked parts take turns; a ``dvc`` the user runs meanwhile waits too)."""
     env = {**os.environ, "DVC_NO_ANALYTICS": "1"}
-    done = subprocess.run(["dvc", *args], cwd=folder, env=env, capture_output=True, text=True)
-    if check and done.returncode != 0:
-        said = [line for line in (done.stderr + done.stdout).splitlines() if line.strip()]
-        errors = [line for line in said if line.startswith("ERROR")] or said[-3:]
-        raise UserError(f"`dvc {' '.join(args)}` in {folder} failed: {' '.join(errors)}")
+    procs = [(args, subprocess.Popen(["dvc", "--wait-for-lock", *args], cwd=folder, env=env, stdout=subprocess.PIPE,
+                                     stderr=subprocess.PIPE, text=True)) for args in calls]
+    done = []
+    for args, proc in procs:
+        out, err = proc.communicate()
+        done.append(subprocess.CompletedProcess(proc.args, proc.returncode, out, err))
+        if check and proc.returncode != 0:
+            said = [line for line in (err + out).splitlines() if line.strip()]
+            errors = [line for line in said if line.startswith("ERROR")] or said[-3:]
+            raise UserError(f"`dvc {' '.join(args)}` in {folder} failed: {' '.join(errors)}")
     return done
 
 
@@ -108,21 +119,27 @@ class Pipeline:
 
     @classmethod
     def read(cls, folder: Path) -> Pipeline:
+        """The cells, their order and commands, and which are stale now."""
         check_pipeline_folder(folder)
-        upstream = parse_dag_dot(dvc(["dag", "--dot"], folder).stdout)
-        commands = parse_dry_run(dvc(["repro", "--dry", "--force"], folder).stdout)
+        dag, dry, status = dvc_all([["dag", "--dot"], ["repro", "--dry", "--force"], ["status", "--json"]], folder)
+        upstream = parse_dag_dot(dag.stdout)
+        commands = parse_dry_run(dry.stdout)
         # data sources (.dvc files) and frozen stages have no command: `dvc repro` runs none of them
         upstream = {c: {u for u in ups if u in commands} for c, ups in upstream.items() if c in commands}
-        return cls(folder, upstream, commands)
+        pipeline = cls(folder, upstream, commands)
+        pipeline._read_status(status.stdout)
+        return pipeline
 
     @property
     def order(self) -> list[str]:
         return list(self.commands)
 
-    def stale(self, cells: Sequence[str] | None = None) -> dict[str, list[Any]]:
-        """``dvc status --json`` of ``cells`` (all when None): the stale ones with what changed."""
-        found = json.loads(dvc(["status", "--json", *(cells or [])], self.folder).stdout or "{}")
-        found = {c: v for c, v in found.items() if c in self.commands}
+    def stale(self, cells: Sequence[str]) -> dict[str, list[Any]]:
+        """``dvc status --json`` of ``cells``: the stale ones with what changed."""
+        return self._read_status(dvc(["status", "--json", *cells], self.folder).stdout)
+
+    def _read_status(self, text: str) -> dict[str, list[Any]]:
+        found = {c: v for c, v in (json.loads(text or "{}")).items() if c in self.commands}
         self.status.update(found)
         return found
 
@@ -208,8 +225,13 @@ def dvc_project_root(folder: Path) -> Path:
 
 
 class Tracking:
-    """The MLflow side of one run: the key and parent run its cells log under, and (for cells on
-    other nodes, which must not share one SQLite file) a tracking server on this machine."""
+    """The MLflow side of one run: the key of the parent run its cells log under and, for cells
+    on other nodes (which must not share one SQLite file), a tracking server on this machine.
+
+    With the SQLite store the cells find or create the parent themselves by the key, under the
+    database's lock, as the stages of ``dvc repro`` do. With a server or any other store there is
+    no such lock, so the parent is created here before the first cell starts, and ended here.
+    """
 
     def __init__(self, cfg: DictConfig, executor: str, folder: Path, log_dir: Path) -> None:
         import psutil
@@ -222,20 +244,23 @@ class Tracking:
             raise ConfigError(f"cluster.mlflow.server must be auto, true or false, got {cfg.server!r}")
         sqlite = self.uri.startswith("sqlite:")
         self.serve = sqlite and (mode == "true" or (mode == "auto" and executor == "slurm"))
-        self.host, self.port = str(cfg.host), int(cfg.port)
         params = folder / "params.yaml"
         logged = OmegaConf.load(params).get("mlflow", {}).get("enabled", True) if params.is_file() else True
-        self.create_parent = bool(logged)
+        self.create_parent = bool(logged) and (self.serve or not sqlite)
+        self.host, self.port = str(cfg.host), int(cfg.port)
         self.key = invocation_key(f"{os.getpid()}@{psutil.Process().create_time()}")
         self.log = log_dir / "mlflow-server.log"
+        self.opened = False
         self.parent: str | None = None
         self.server: subprocess.Popen | None = None
         self.server_uri: str | None = None
 
     def env(self) -> dict[str, str]:
-        """The MLflow variables of every cell (the parent run and the server start with the first cell)."""
-        if self.parent is None and self.create_parent:
-            self._open()
+        """The MLflow variables of every cell (a parent made here, and the server, start with the first cell)."""
+        if not self.opened:
+            self.opened = True
+            if self.create_parent or self.serve:
+                self._open()
         env = {"TAE_PIPELINE_RUN": self.key}
         if self.parent:
             env["TAE_PARENT_RUN_ID"] = self.parent
@@ -248,7 +273,8 @@ class Tracking:
 
         os.environ["TAE_PIPELINE_RUN"] = self.key
         ensure_experiment(uri=self.uri)  # the database, migrated once, before any cell or server opens it
-        self.parent = pipeline_parent(uri=self.uri)
+        if self.create_parent:
+            self.parent = pipeline_parent(uri=self.uri)
         if self.serve:
             self._start_server()
 
@@ -278,18 +304,18 @@ class Tracking:
         raise UserError(f"the MLflow server did not answer at {uri} within 180 s; its log: {self.log}")
 
     def close(self, status: str | None) -> None:
-        """End the parent run with ``status`` (FINISHED, FAILED, KILLED) and stop the server."""
-        if self.parent and status:
-            from mlflow.tracking import MlflowClient
-
-            MlflowClient(tracking_uri=self.server_uri or self.uri).set_terminated(self.parent, status)
+        """Stop the server, and end a parent made here with ``status`` (FINISHED, FAILED, KILLED)."""
         if self.server is not None and self.server.poll() is None:
             os.killpg(self.server.pid, signal.SIGTERM)
             try:
                 self.server.wait(15)
             except subprocess.TimeoutExpired:
                 os.killpg(self.server.pid, signal.SIGKILL)
-        self.server = None
+        self.server = self.server_uri = None
+        if self.parent and status:
+            from mlflow.tracking import MlflowClient
+
+            MlflowClient(tracking_uri=self.uri).set_terminated(self.parent, status)
 
 
 def _free_port(host: str) -> int:
@@ -327,7 +353,7 @@ def run(cfg: DictConfig) -> Outcome:
     os.chdir(folder)  # as `dvc repro` in that folder: MLflow's root and the cells' key are found from here
     pipeline = Pipeline.read(folder)
     upstream = select(pipeline.upstream, list(c.targets or []))
-    stale = set(pipeline.stale()) & set(upstream)
+    stale = set(pipeline.status) & set(upstream)
     print(f"tae cluster: {len(upstream)} cells in {folder}, {len(stale)} stale "
           f"({executor}{', ' + str(c.jobs) + ' at a time' if int(c.jobs) else ''})")
     if not stale:
