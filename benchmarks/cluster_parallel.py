@@ -10,8 +10,9 @@ paths and modification times) and runs only the tracking cells (``track_baseline
 * ``tae cluster cluster=local cluster.jobs=N cluster.targets=[track_baseline,track]`` (N cells at
   a time, each recorded with ``dvc commit``).
 
-Prints both wall times, their ratio, the load average around each, and whether the two copies
-ended with the same tracking results (every box file byte-identical) and a clean ``dvc status``.
+Prints both wall times and CPU times (every process each started), their ratio, the load average
+around each, and whether the two ended with the same tracking results (every box file byte-identical)
+and a clean ``dvc status`` of the tracking stages.
 
     python benchmarks/cluster_parallel.py [--jobs 2] [--repeat 2] [--keep DIR]
 """
@@ -21,6 +22,7 @@ from __future__ import annotations
 import argparse
 import filecmp
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -43,12 +45,16 @@ def env() -> dict[str, str]:
     return out
 
 
-def run(args: list[str], cwd: Path) -> float:
+def run(args: list[str], cwd: Path) -> tuple[float, float]:
+    """Wall and CPU seconds (user + system of every process it started and waited for)."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     done = subprocess.run(args, cwd=cwd, env=env(), capture_output=True, text=True)
     if done.returncode != 0:
         raise SystemExit(f"{' '.join(args)} failed in {cwd}:\n{done.stdout[-3000:]}\n{done.stderr[-3000:]}")
-    return time.perf_counter() - start
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
 def load() -> str:
@@ -84,8 +90,9 @@ def main() -> int:
             shutil.rmtree(tree, ignore_errors=True)
             subprocess.run(["cp", "-a", str(base), str(tree)], check=True)
             before = load()
-            times[name] = run(["dvc", "repro", *TRACKING] if name == "serial" else cluster, tree)
-            print(f"round {round_ + 1}: {name:7s} {times[name]:6.1f} s   load before {before}, after {load()}", flush=True)
+            times[name], cpu = run(["dvc", "repro", *TRACKING] if name == "serial" else cluster, tree)
+            print(f"round {round_ + 1}: {name:7s} {times[name]:6.1f} s wall, {cpu:6.1f} s CPU   load before {before}, "
+                  f"after {load()}", flush=True)
             shutil.rmtree(work / f"{name}-{round_}", ignore_errors=True)
             tree.rename(work / f"{name}-{round_}")
         serial, parallel = work / f"serial-{round_}", work / f"cluster-{round_}"

@@ -382,3 +382,17 @@ def _sleepers(repo: Path) -> list[int]:
         except psutil.Error:
             continue
     return found
+
+
+def test_a_second_tae_cluster_on_the_same_pipeline_is_refused(tmp_path):
+    from tae.stages.cluster import one_run
+
+    with one_run(tmp_path / "lock", tmp_path):
+        code = ("import sys; from pathlib import Path; from tae.stages.cluster import one_run\n"
+                "with one_run(Path(sys.argv[1]), Path(sys.argv[2])): pass")
+        other = subprocess.run([sys.executable, "-c", code, str(tmp_path / "lock"), str(tmp_path)], capture_output=True,
+                               text=True, env={**os.environ, "PYTHONPATH": str(ROOT / "src")})
+        assert other.returncode != 0 and "UserError: another `tae cluster` runs the pipeline" in other.stderr
+        assert f"pid {os.getpid()}" in other.stderr
+    with one_run(tmp_path / "lock", tmp_path):  # released when the first run ends
+        pass

@@ -24,9 +24,6 @@ from test_pipeline_run import TINY, copy_repository
 
 pytestmark = pytest.mark.slow
 ROOT = Path(__file__).resolve().parents[1]
-CELLS = {"prepare@synth", "train@tae", "train_enhancer@zero_dce_pp", "enhance@synth-gamma", "enhance_trained@synth-tae",
-         "track_baseline@synth-kcf", "track_baseline@synth-mosse", "track@synth-kcf-gamma", "track@synth-kcf-tae",
-         "track@synth-mosse-gamma", "track@synth-mosse-tae", "evaluate", "report"}
 # The node has 2 CPUs: one CPU and 2 GB per cell, every kind on SLURM (evaluate and report too).
 NODE = [f"cluster.resources.{kind}.{key}={value}" for kind in ("train", "enhance", "track", "prepare", "default")
         for key, value in (("cpus", 1), ("mem_gb", 2))] + ["cluster.resources.report.where=cluster", "cluster.poll_s=1"]
@@ -107,11 +104,15 @@ def _files(tree: Path) -> dict[str, Path]:
     return found
 
 
-def _locked_hashes(tree: Path) -> dict[tuple[str, str], str]:
+def _locked(tree: Path) -> dict:
+    """``dvc.lock``'s record of each cell."""
     import yaml
 
-    stages = yaml.safe_load((tree / "dvc.lock").read_text())["stages"]
-    return {(cell, out["path"]): out.get("md5") for cell, spec in stages.items() for out in spec.get("outs", [])}
+    return yaml.safe_load((tree / "dvc.lock").read_text())["stages"]
+
+
+def _locked_hashes(tree: Path) -> dict[tuple[str, str], str]:
+    return {(cell, out["path"]): out.get("md5") for cell, spec in _locked(tree).items() for out in spec.get("outs", [])}
 
 
 def _state_dicts_equal(a: Path, b: Path) -> bool:
@@ -133,12 +134,15 @@ def test_the_tiny_study_through_slurm_matches_dvc_repro(slurm, tmp_path_factory)
     tree.rename(serial)
     subprocess.run(["cp", "-a", str(fresh), str(tree)], check=True)
 
-    # A bad option in one cell (train_enhancer@zero_dce_pp): it fails with its log named, the rest finish.
-    params = tree / "params.yaml"
-    good = params.read_text()
-    at = good.index("\ntrain_enhancer:\n")
-    at = good.index("  epochs: 1\n", at)
-    params.write_text(good[:at] + "  epochs: -1\n" + good[at + len("  epochs: 1\n"):])
+    cells = set(_locked(serial))
+
+    # A bad option in one cell's command (train_enhancer@zero_dce_pp): it fails with its log named,
+    # the others finish.
+    dvc_yaml = tree / "dvc.yaml"
+    good = dvc_yaml.read_text()
+    option = "train_enhancer.metrics_file=${paths.metrics}/train/${item.enhancer}.json"
+    assert good.count(option) == 1
+    dvc_yaml.write_text(good.replace(option, option + " train_enhancer.epochs=-1"))
     first, jobs1 = _cluster(tree, env, ok=False)
     said = first.stdout + first.stderr
     assert first.returncode == 1, said
@@ -148,11 +152,11 @@ def test_the_tiny_study_through_slurm_matches_dvc_repro(slurm, tmp_path_factory)
     out_log, err_log = failed[0].split("; log ")[1].split()
     assert "train_enhancer.epochs=-1: expected an integer >= 1" in Path(err_log).read_text() and Path(out_log).is_file()
     assert "not run: report (upstream train_enhancer@zero_dce_pp failed)" in said
-    assert set(jobs1) == CELLS - {"report"}
+    assert set(jobs1) == cells - {"report"}
     assert json.loads((tree / "metrics" / "ope" / "synth" / "kcf" / "tae.json").read_text()), "evaluate ran"
 
     # Fixed: a rerun submits only what is still stale.
-    params.write_text(good)
+    dvc_yaml.write_text(good)
     second, jobs2 = _cluster(tree, env)
     assert set(jobs2) == {"train_enhancer@zero_dce_pp", "report"}, second.stdout
     third, jobs3 = _cluster(tree, env)
@@ -188,7 +192,7 @@ def test_the_tiny_study_through_slurm_matches_dvc_repro(slurm, tmp_path_factory)
         assert len(logged) == 1 and logged <= set(parents), logged
         assert parents[logged.pop()].info.status == status
     stages = {r.data.tags.get("dvc_stage") for r in runs if r.data.tags.get("mlflow.parentRunId") in parents}
-    assert CELLS <= stages, CELLS - stages
+    assert cells <= stages, cells - stages
 
 
 def test_ctrl_c_cancels_the_slurm_jobs(slurm, tmp_path):

@@ -284,8 +284,8 @@ class SubmititRunner:
         job = executor.submit(run_cell, *self.job_args(cell))
         self.jobs[cell] = job
         self.started[cell] = time.monotonic()
-        on = "SLURM job" if backend == "slurm" else "local process"
-        self.say(f"submitted {cell} ({on} {job.job_id}; {res.describe()})")
+        asked = f"SLURM job {job.job_id}; {res.describe()}" if backend == "slurm" else f"local process {job.job_id}; {res.kind}"
+        self.say(f"submitted {cell} ({asked})")
 
     def finished(self) -> list[tuple[str, str | None]]:
         ended = []

@@ -120,7 +120,6 @@ class Pipeline:
     @classmethod
     def read(cls, folder: Path) -> Pipeline:
         """The cells, their order and commands, and which are stale now."""
-        check_pipeline_folder(folder)
         dag, dry, status = dvc_all([["dag", "--dot"], ["repro", "--dry", "--force"], ["status", "--json"]], folder)
         upstream = parse_dag_dot(dag.stdout)
         commands = parse_dry_run(dry.stdout)
@@ -350,16 +349,43 @@ def run(cfg: DictConfig) -> Outcome:
     table = OmegaConf.to_container(c.resources, resolve=True)
     check_resource_table(table)
     folder = Path(str(c.pipeline)).resolve()
+    check_pipeline_folder(folder)
     os.chdir(folder)  # as `dvc repro` in that folder: MLflow's root and the cells' key are found from here
-    pipeline = Pipeline.read(folder)
-    upstream = select(pipeline.upstream, list(c.targets or []))
-    stale = set(pipeline.status) & set(upstream)
-    print(f"tae cluster: {len(upstream)} cells in {folder}, {len(stale)} stale "
-          f"({executor}{', ' + str(c.jobs) + ' at a time' if int(c.jobs) else ''})")
-    if not stale:
-        return Outcome(up_to_date=list(upstream))
     log_dir = folder / Path(str(c.folder)).parent
     log_dir.mkdir(parents=True, exist_ok=True)
+    with one_run(log_dir / "tae-cluster.lock", folder):
+        pipeline = Pipeline.read(folder)
+        upstream = select(pipeline.upstream, list(c.targets or []))
+        stale = set(pipeline.status) & set(upstream)
+        print(f"tae cluster: {len(upstream)} cells in {folder}, {len(stale)} stale "
+              f"({executor}{', ' + str(c.jobs) + ' at a time' if int(c.jobs) else ''})")
+        if not stale:
+            return Outcome(up_to_date=list(upstream))
+        return _run_stale(c, executor, table, folder, pipeline, upstream, stale, log_dir)
+
+
+@contextmanager
+def one_run(path: Path, folder: Path) -> Iterator[None]:
+    """Refuse a second ``tae cluster`` on the same pipeline while one runs (both would run its cells)."""
+    import fcntl
+
+    fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            held = Path(path).read_text(encoding="utf-8").strip() or "another process"
+            raise UserError(f"another `tae cluster` runs the pipeline in {folder} ({held}); wait for it, or stop it "
+                            "with Ctrl-C") from None
+        os.ftruncate(fd, 0)
+        os.write(fd, f"pid {os.getpid()} on {socket.gethostname()}".encode())
+        yield
+    finally:
+        os.close(fd)
+
+
+def _run_stale(c: DictConfig, executor: str, table: dict, folder: Path, pipeline: Pipeline,
+               upstream: dict[str, set[str]], stale: set[str], log_dir: Path) -> Outcome:
     shared = None
     if c.check_shared:
         token_file = log_dir / SHARED_CHECK
