@@ -271,15 +271,16 @@ class SubmititRunner:
         res = self.resources(cell)
         backend = self.backend(cell)
         executor = self._executors[backend]
-        params: dict[str, Any] = {"name": cell, "timeout_min": res.time_min, "tasks_per_node": 1, "nodes": 1}
+        # A local process sees the machine's first `gpus` GPUs (CUDA_VISIBLE_DEVICES), none for 0.
+        params: dict[str, Any] = {"name": cell, "timeout_min": res.time_min, "tasks_per_node": 1, "nodes": 1,
+                                  "gpus_per_node": res.gpus}
         if backend == "slurm":
-            params.update(gpus_per_node=res.gpus, cpus_per_task=res.cpus, mem_gb=res.mem_gb,
-                          slurm_partition=res.partition, slurm_setup=self.setup,
+            params.update(cpus_per_task=res.cpus, mem_gb=res.mem_gb, slurm_setup=self.setup,
                           slurm_additional_parameters=dict(res.slurm))
+            if res.partition:
+                params["slurm_partition"] = res.partition
             if not res.gpus:
-                params.pop("gpus_per_node")
-            if not res.partition:
-                params.pop("slurm_partition")
+                del params["gpus_per_node"]
         executor.update_parameters(**params)
         job = executor.submit(run_cell, *self.job_args(cell))
         self.jobs[cell] = job
