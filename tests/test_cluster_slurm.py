@@ -1,4 +1,5 @@
-"""`tae cluster` and Hydra's submitit launcher against a real single-node SLURM (slow).
+"""`tae cluster` and Hydra's submitit launcher against a real single-node SLURM (slow), and
+docs/how-to/cluster.md followed as written (``test_howto.follow``).
 
 The SLURM is the one ``$SLURM_CONF`` names when it answers, else one started for this module by
 ``tools/local_slurm.py`` (Debian's ``slurm-wlm``, ``munge``, ``slurmdbd`` over ``mariadb-server``;
@@ -20,6 +21,7 @@ from pathlib import Path
 
 import pytest
 
+from test_howto import follow
 from test_pipeline_run import TINY, copy_repository
 
 pytestmark = pytest.mark.slow
@@ -249,3 +251,19 @@ def test_hydra_submitit_launcher_sweeps_tae_train_on_slurm(slurm, tmp_path):
     assert len(arrays) == 2, arrays
     accounted = _sacct(env, arrays)
     assert {(name, state) for name, state in accounted.values()} == {("train", "COMPLETED")}
+
+
+def test_the_cluster_how_to_runs_as_written(tmp_path):
+    """how-to/cluster.md: its one-machine SLURM, the tiny study through it, sacct and dvc status."""
+    tool = _load_tool()
+    try:
+        tool.ensure_packages()
+    except tool.SlurmUnavailable as err:
+        pytest.skip(f"no SLURM to follow the page with: {err}")
+    repo = copy_repository(tmp_path / "repo")
+    env = _env(dict(os.environ))
+    env["PYTHONPATH"] = str(repo / "src")
+    printed = follow("cluster.md", (repo, env, tmp_path / "data"))
+    assert "Data and pipelines are up to date." in printed, printed[-3000:]
+    accounted = dict(re.findall(r"^\s*\d+\s+(\S+)\s+(\S+)\s*$", printed, re.M))
+    assert accounted.get("track@synth-kcf-tae") == "COMPLETED" and accounted.get("train@tae") == "COMPLETED", printed[-3000:]
