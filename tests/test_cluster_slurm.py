@@ -189,12 +189,17 @@ def test_the_tiny_study_through_slurm_matches_dvc_repro(slurm, tmp_path_factory)
     runs = search_runs(f"sqlite:///{tree}/mlflow.db")
     parents = {r.info.run_id: r for r in runs if r.data.tags.get("tae.kind") == "pipeline"}
     assert len(parents) == 2, "one parent per tae cluster run that submitted cells"
-    for jobs, status in ((jobs1, "FAILED"), (jobs2, "FINISHED")):
-        logged = {r.data.tags.get("mlflow.parentRunId") for r in runs if r.data.tags.get("dvc_stage") in jobs}
-        assert len(logged) == 1 and logged <= set(parents), logged
-        assert parents[logged.pop()].info.status == status
-    stages = {r.data.tags.get("dvc_stage") for r in runs if r.data.tags.get("mlflow.parentRunId") in parents}
-    assert cells <= stages, cells - stages
+    under = {}  # parent -> the cells with a run under it
+    for r in runs:
+        if r.data.tags.get("dvc_stage"):
+            assert r.data.tags.get("mlflow.parentRunId") in parents, r.data.tags
+            under.setdefault(r.data.tags["mlflow.parentRunId"], set()).add(r.data.tags["dvc_stage"])
+    first_parent = next(p for p, cells_under in under.items() if "prepare@synth" in cells_under)
+    second_parent = next(p for p in parents if p != first_parent)
+    assert under[first_parent] == set(jobs1) - {"train_enhancer@zero_dce_pp"}, "it failed before it logged"
+    assert under[second_parent] == set(jobs2)
+    assert (parents[first_parent].info.status, parents[second_parent].info.status) == ("FAILED", "FINISHED")
+    assert cells == set(jobs1) | set(jobs2)
 
 
 def test_ctrl_c_cancels_the_slurm_jobs(slurm, tmp_path):
