@@ -39,6 +39,7 @@ OUTPUTS = ("data", "models", "results", "metrics", "plots", "reports")
 def _load_tool():
     spec = importlib.util.spec_from_file_location("local_slurm", ROOT / "tools" / "local_slurm.py")
     module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # its dataclasses look their module up there
     spec.loader.exec_module(module)
     return module
 
@@ -252,7 +253,7 @@ def test_hydra_submitit_launcher_sweeps_tae_train_on_slurm(slurm, tmp_path):
     for point in ("0", "1"):
         assert json.loads((repo / "sweep" / f"lambda_{point}.json").read_text())
         assert (repo / "sweep" / f"lambda_{point}" / "last.ckpt").is_file()
-    arrays = sorted(p.name for p in (repo / "multirun" / "submitit").iterdir() if "_" in p.name)
+    arrays = sorted(p.name for p in (repo / "multirun" / "submitit").iterdir() if re.fullmatch(r"\d+_\d+", p.name))
     assert len(arrays) == 2, arrays
     accounted = _sacct(env, arrays)
     assert {(name, state) for name, state in accounted.values()} == {("train", "COMPLETED")}
