@@ -76,6 +76,7 @@ class FakeJobs:
         self.started: list[str] = []
         self.concurrent = 0
         self.recorded: list[str] = []
+        self.batches: list[list[str]] = []
         self.asked: list[list[str]] = []
 
     def start(self, cell):
@@ -89,6 +90,7 @@ class FakeJobs:
 
     def record(self, cells):
         self.recorded += cells
+        self.batches.append(list(cells))
         return {c: f"{c}: refused" for c in cells if c in self.refuse}
 
 
@@ -106,6 +108,15 @@ def test_cells_start_after_their_upstream_and_at_most_limit_at_once():
     outcome = schedule(jobs, set(DIAMOND))
     assert jobs.started == ["prep", "a", "b", "c", "score", "table"] and jobs.concurrent == 2
     assert outcome.ran == jobs.recorded == jobs.started and outcome.ok
+
+
+def test_cells_are_recorded_in_batches_before_a_cell_that_reads_them_starts():
+    jobs = FakeJobs()
+    schedule(jobs, set(DIAMOND), limit=3)
+    assert jobs.batches == [["prep"], ["a", "b", "c"], ["score"], ["table"]]
+    jobs = FakeJobs()
+    schedule(jobs, {"a", "b", "c"}, upstream={"a": set(), "b": set(), "c": set()}, limit=1)
+    assert jobs.batches == [["a", "b", "c"]], "nothing reads them: one record when nothing runs any more"
 
 
 def test_a_failed_cell_blocks_only_its_downstream():

@@ -100,14 +100,19 @@ def resources_for(cell: str, table: Mapping[str, Mapping[str, Any]]) -> Resource
 # ---- the schedule -------------------------------------------------------------------------
 
 
+RECORD_EVERY_S = 120.0
+"""The longest a cell that ended well waits to be recorded while other cells still run."""
+
+
 @dataclass
 class Outcome:
-    """How each cell of one run ended."""
+    """How each cell of one run ended (filled in as the run goes)."""
 
     ran: list[str] = field(default_factory=list)
     up_to_date: list[str] = field(default_factory=list)
     failed: dict[str, str] = field(default_factory=dict)  # cell -> one line: why, and where its logs are
     not_run: dict[str, str] = field(default_factory=dict)  # cell -> the failed upstream cell that blocked it
+    unrecorded: list[str] = field(default_factory=list)  # ended well, not recorded yet
 
     @property
     def ok(self) -> bool:
@@ -126,6 +131,8 @@ def run_dag(
     limits: Mapping[str, int] | None = None,
     order: Sequence[str] | None = None,
     poll_s: float = 1.0,
+    record_every_s: float = RECORD_EVERY_S,
+    outcome: Outcome | None = None,
     say: Callable[[str], None] = print,
 ) -> Outcome:
     """Run the stale cells of the DAG ``upstream`` (cell -> the cells it depends on).
@@ -134,17 +141,20 @@ def run_dag(
     the cells that ended since the last call, with ``None`` or a failure line; ``still_stale(cells)``
     says which of the cells are stale now (asked only for cells that were not stale at first and
     have an upstream cell that reran); ``record(cells)`` records cells that ended well and returns
-    those it could not record, with why. ``limits`` caps the running cells of each pool (0: no cap);
-    ``order`` breaks ties (DVC's order of the stages).
+    those it could not record, with why. Cells are recorded in batches: before a cell that depends
+    on them starts, when nothing runs any more, and at least every ``record_every_s``.
+    ``limits`` caps the running cells of each pool (0: no cap); ``order`` breaks ties (DVC's order
+    of the stages); ``outcome`` is filled in as cells end (the caller sees it after an interrupt).
     """
     order = [c for c in (order or ()) if c in upstream] + sorted(set(upstream) - set(order or ()))
     rank = {c: i for i, c in enumerate(order)}
     stale = set(stale)
     state = {c: "waiting" for c in order}
-    outcome = Outcome()
+    outcome = outcome if outcome is not None else Outcome()
     running: set[str] = set()
     queued: list[str] = []
     limits = dict(limits or {})
+    recorded_at = time.monotonic()
 
     def settle() -> None:
         """Move waiting cells whose upstream cells have all ended: to the queue, up to date, or blocked."""
@@ -183,6 +193,23 @@ def run_dag(
                         outcome.up_to_date.append(cell)
                 changed = True
 
+    def waits_for_record() -> bool:
+        """A waiting cell would be ready if the cells that ended well were recorded."""
+        return any(state[c] == "waiting" and all(state[u] in ("ran", "up_to_date", "ended") for u in upstream[c])
+                   and any(state[u] == "ended" for u in upstream[c]) for c in order)
+
+    def flush() -> None:
+        nonlocal recorded_at
+        cells, outcome.unrecorded[:] = list(outcome.unrecorded), []
+        refused = dict(record(cells))
+        recorded_at = time.monotonic()
+        for cell in cells:
+            if cell in refused:
+                fail(cell, refused[cell])
+            else:
+                state[cell] = "ran"
+                outcome.ran.append(cell)
+
     def fail(cell: str, why: str) -> None:
         state[cell] = "failed"
         outcome.failed[cell] = why
@@ -207,6 +234,10 @@ def run_dag(
     while True:
         settle()
         launch()
+        if outcome.unrecorded and (not running or waits_for_record()
+                                   or time.monotonic() - recorded_at >= record_every_s):
+            flush()
+            continue
         if not running:
             if queued:  # nothing runs and nothing can start: a pool without slots
                 raise RuntimeError(f"cells {queued} cannot start (limits {limits})")
@@ -215,21 +246,13 @@ def run_dag(
         if not ended:
             time.sleep(poll_s)
             continue
-        good = []
         for cell, why in ended:
             running.discard(cell)
             if why is None:
-                good.append(cell)
+                state[cell] = "ended"
+                outcome.unrecorded.append(cell)
             else:
                 fail(cell, why)
-        launch()  # the freed slots take cells queued already, before recording takes its seconds
-        refused = dict(record(good)) if good else {}
-        for cell in good:
-            if cell in refused:
-                fail(cell, refused[cell])
-            else:
-                state[cell] = "ran"
-                outcome.ran.append(cell)
 
 
 # ---- submitit -----------------------------------------------------------------------------

@@ -409,22 +409,29 @@ def _run_stale(c: DictConfig, executor: str, table: dict, folder: Path, pipeline
 
     local_cap = (int(c.jobs) or os.cpu_count() or 1) if executor == "local" else int(c.submit_jobs)
     limits = {"local": local_cap, "slurm": int(c.jobs)}
-    outcome: Outcome | None = None
+    outcome = Outcome()
+    interrupted = False
     try:
         with sigterm_as_interrupt():
-            outcome = run_dag(upstream, stale, start=start, finished=runner.finished,
-                              still_stale=lambda cells: set(pipeline.stale(cells)), record=pipeline.commit,
-                              pool_of=runner.backend, limits=limits, order=pipeline.order, poll_s=float(c.poll_s))
+            run_dag(upstream, stale, start=start, finished=runner.finished,
+                    still_stale=lambda cells: set(pipeline.stale(cells)), record=pipeline.commit,
+                    pool_of=runner.backend, limits=limits, order=pipeline.order, poll_s=float(c.poll_s),
+                    outcome=outcome)
     except KeyboardInterrupt:
+        interrupted = True
         cancelled = runner.cancel()
         left = runner.wait_gone(10.0)
         said = "; ".join(f"{len(ids)} {'SLURM jobs (scancel ' if kind == 'slurm' else 'local processes ('}{' '.join(ids)})"
                          for kind, ids in cancelled.items()) or "no job was running"
         queue = f"still listed after 10 s: {' '.join(left)}" if left else "none of them is queued or running"
         print(f"tae cluster: interrupted: cancelled {said}; {queue}; their cells stay stale", file=sys.stderr)
+        if outcome.unrecorded:  # finished work is kept
+            refused = pipeline.commit(outcome.unrecorded)
+            print(f"tae cluster: recorded {len(outcome.unrecorded) - len(refused)} cells that had ended well",
+                  file=sys.stderr)
         raise
     finally:
-        tracking.close("KILLED" if outcome is None else "FINISHED" if outcome.ok else "FAILED")
+        tracking.close("KILLED" if interrupted else "FINISHED" if outcome.ok else "FAILED")
     summary = [f"{len(outcome.ran)} ran", f"{len(outcome.up_to_date)} up to date"]
     if outcome.failed:
         summary.append(f"{len(outcome.failed)} failed")
