@@ -238,6 +238,21 @@ def test_ctrl_c_cancels_the_slurm_jobs(slurm, tmp_path):
     assert {s for _, s in _sacct(env, jobs).values()} == {"CANCELLED"}
 
 
+def test_a_cell_slurm_can_never_start_fails_instead_of_waiting(slurm, tmp_path):
+    env = _env(slurm)
+    repo = tmp_path / "toy"
+    repo.mkdir()
+    (repo / "dvc.yaml").write_text("stages:\n  big:\n    cmd: touch out\n    outs:\n      - out\n")
+    for args in (["git", "init", "-q"], ["dvc", "init", "-q"]):
+        _run(args, repo, env)
+    done = _run([sys.executable, "-m", "tae.cli", "cluster", "cluster=cpu", *NODE, "cluster.resources.default.cpus=512",
+                 "cluster.mlflow.server=false", f"cluster.pipeline={repo}"], ROOT, env, ok=False, timeout=600)
+    assert done.returncode == 1, done.stdout + done.stderr
+    assert re.search(r"^failed: big: SLURM cannot start job (\d+) \(PartitionConfig: default: 512 CPUs", done.stdout, re.M), done.stdout
+    job = re.search(r"SLURM cannot start job (\d+)", done.stdout)[1]
+    assert _sacct(env, [job])[job] == ("big", "CANCELLED")
+
+
 def test_hydra_submitit_launcher_sweeps_tae_train_on_slurm(slurm, tmp_path):
     """`tae train -m launcher=submitit`: one SLURM job per sweep point (conf/launcher/submitit.yaml)."""
     env = _env(slurm)

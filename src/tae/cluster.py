@@ -226,7 +226,7 @@ def run_dag(
             try:
                 start(cell)
             except (UserError, OSError, RuntimeError, ValueError) as err:
-                fail(cell, f"{cell}: could not be submitted: {err}")
+                fail(cell, f"{cell}: could not be submitted: {last_line(err)}")
                 continue
             state[cell] = "running"
             running.add(cell)
@@ -259,6 +259,10 @@ def run_dag(
 
 
 EXECUTORS = ("slurm", "local")
+NEVER_STARTS = frozenset({"PartitionConfig", "PartitionNodeLimit", "PartitionTimeLimit", "BadConstraints",
+                          "InvalidAccount", "InvalidQOS"})
+"""``squeue`` reasons of a pending job that no wait resolves (it asks for more than the partition has)."""
+PENDING_CHECK_S = 15.0
 
 
 class SubmititRunner:
@@ -282,10 +286,12 @@ class SubmititRunner:
         self.say = say
         self._executors = {"local": submitit.AutoExecutor(folder=self.folder, cluster="local")}
         if executor == "slurm":
+            check_slurm()
             self._executors["slurm"] = submitit.AutoExecutor(folder=self.folder, cluster="slurm")
         self.setup = list(setup)
         self.jobs: dict[str, Any] = {}
         self.started: dict[str, float] = {}
+        self._pending_checked = time.monotonic()
 
     def backend(self, cell: str) -> str:
         return "local" if self.executor == "local" or self.resources(cell).where == "submit" else "slurm"
@@ -312,7 +318,9 @@ class SubmititRunner:
         self.say(f"submitted {cell} ({asked})")
 
     def finished(self) -> list[tuple[str, str | None]]:
-        ended = []
+        """The cells whose jobs ended since the last call, with ``None`` or a failure line; a SLURM
+        job that can never start (:data:`NEVER_STARTS`) is cancelled and fails its cell."""
+        ended = self._never_starting()
         for cell, job in list(self.jobs.items()):
             if not job.done():
                 continue
@@ -322,6 +330,25 @@ class SubmititRunner:
             if why is None:
                 self.say(f"finished {cell} in {seconds:.0f} s")
             ended.append((cell, why))
+        return ended
+
+    def _never_starting(self) -> list[tuple[str, str]]:
+        if time.monotonic() - self._pending_checked < PENDING_CHECK_S:
+            return []
+        self._pending_checked = time.monotonic()
+        ids = {job.job_id: cell for cell, job in self.jobs.items() if self.backend(cell) == "slurm"}
+        if not ids:
+            return []
+        out = subprocess.run(["squeue", "-h", "-o", "%i %t %r", "-j", ",".join(ids)], capture_output=True, text=True)
+        ended = []
+        for line in out.stdout.splitlines() if out.returncode == 0 else []:
+            job_id, state, reason = (line.split(None, 2) + ["", ""])[:3]
+            if state == "PD" and reason.strip() in NEVER_STARTS and job_id in ids:
+                cell = ids[job_id]
+                subprocess.run(["scancel", job_id], check=False)
+                del self.jobs[cell], self.started[cell]
+                ended.append((cell, f"{cell}: SLURM cannot start job {job_id} ({reason.strip()}: "
+                                    f"{self.resources(cell).describe()} is more than the partition allows); scancelled"))
         return ended
 
     def cancel(self) -> dict[str, list[str]]:
@@ -350,6 +377,27 @@ class SubmititRunner:
             if not left or time.monotonic() >= deadline:
                 return left
             time.sleep(0.25)
+
+
+def check_slurm() -> None:
+    """A one-line ``UserError`` unless this machine has a SLURM client whose controller answers
+    (``sinfo``), checked once before any cell is submitted."""
+    import shutil
+
+    if shutil.which("sbatch") is None:
+        raise UserError("cluster.executor=slurm: no `sbatch` on this machine; run on a SLURM login node, "
+                        "or use cluster=local")
+    try:
+        done = subprocess.run(["sinfo", "-h", "-o", "%P"], capture_output=True, text=True, timeout=120)
+    except subprocess.TimeoutExpired:
+        raise UserError("cluster.executor=slurm: `sinfo` did not answer within 120 s") from None
+    if done.returncode != 0:
+        raise UserError(f"cluster.executor=slurm: SLURM does not answer: {last_line(done.stderr or done.stdout)}")
+
+
+def last_line(text: str) -> str:
+    lines = [line.strip() for line in str(text).splitlines() if line.strip()]
+    return lines[-1] if lines else ""
 
 
 def _failure(cell: str, job: Any) -> str | None:
