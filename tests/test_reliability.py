@@ -499,7 +499,7 @@ REPO = TESTS.parent
 
 
 @pytest.mark.parametrize("overrides, message", [
-    (["foo=1"], "foo=1: unknown key 'foo' at the top level (keys: dataset, datasets, "),
+    (["foo=1"], "foo=1: unknown key 'foo' at the top level (keys: cluster, dataset, datasets, "),
     (["track.nosuch=1"], "track.nosuch=1: unknown key 'nosuch' in track (keys: channel_order, device, "),
     (["budget=banana"], "budget=banana: no such option in group 'budget' (available: cpu, paper, tiny)"),
     (["enhancer=nosuch"], "enhancer=nosuch: no such option in group 'enhancer' (available: clahe, "),
