@@ -228,13 +228,13 @@ def test_ctrl_c_cancels_the_slurm_jobs(slurm, tmp_path):
     assert sorted(states) == ["PD", "PD", "R", "R"], states
     proc.send_signal(signal.SIGINT)
     start = time.monotonic()
-    out, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130, out + err
-    assert f"cancelled 4 SLURM jobs (scancel {' '.join(jobs)})" in err and "none of them is queued or running" in err
     while _run(["squeue", "-h", "-j", ",".join(jobs)], ROOT, env).stdout.strip():
         assert time.monotonic() - start < 10, "squeue empty within 10 s of Ctrl-C"
         time.sleep(0.2)
-    print(f"squeue empty {time.monotonic() - start:.1f} s after Ctrl-C")
+    print(f"squeue empty {time.monotonic() - start:.1f} s after Ctrl-C (load {os.getloadavg()[0]:.1f})")
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, out + err
+    assert f"cancelled 4 SLURM jobs (scancel {' '.join(jobs)})" in err and "none of them is queued or running" in err
     assert {s for _, s in _sacct(env, jobs).values()} == {"CANCELLED"}
 
 
