@@ -57,6 +57,7 @@ nav:
       - Add a tracker: how-to/add-tracker.md
       - Add a benchmark: how-to/add-benchmark.md
       - Compare runs in MLflow: how-to/mlflow.md
+      - Run the study on a cluster: how-to/cluster.md
   - Reference:
       - Command line: reference/cli.md
       - "Running the study: keys, views, sweeps": reference/pipeline.md
