@@ -85,6 +85,10 @@ def test_dvc_repro_produces_metrics_and_reports(tiny_study):
     for figure in ("trackers/success.png", "trackers/precision.png", "enhancers/success.png", "qualitative.png"):
         assert (repo / "reports" / "figures" / "synth" / figure).stat().st_size > 1000
     assert "NOT the paper" in (repo / "reports" / "results.md").read_text()
+    env = json.loads((repo / "reports" / "environment.json").read_text())
+    assert env["packages"]["torch"] and env["installed"]["numpy"] and env["lock"]["sha256"]
+    for page in ("results.md", "tables.md", "speed.md"):  # each summary names the environment it was made in
+        assert f"Python {env['python']}" in (repo / "reports" / page).read_text(), page
     assert (repo / "plots" / "synth" / "success.csv").read_text().startswith("threshold,value,series")
     assert (repo / "models" / "tae" / "best.ckpt").is_file()
 
@@ -130,6 +134,12 @@ def test_mlflow_has_every_stage_and_metric(tiny_study):
     assert any(k.startswith("train/") for k in metrics) and any(k.startswith("val/") for k in metrics)
     tagged = [r for r in children if r.data.tags.get("enhancer") == "tae" and r.data.tags.get("tracker") == "kcf"]
     assert tagged and all(r.data.tags.get("benchmark") == "synth" and r.data.tags.get("git_sha") for r in tagged)
+    # every run names its environment; the parent also holds every installed package
+    assert all(r.data.tags.get("env.torch") and r.data.tags.get("env.lock") for r in [*parents, *children])
+    from mlflow.tracking import MlflowClient
+
+    client = MlflowClient(tracking_uri=f"sqlite:///{repo}/mlflow.db")
+    assert [a.path for a in client.list_artifacts(parents[0].info.run_id)] == ["environment.json"]
 
 
 @pytest.mark.slow

@@ -17,6 +17,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+from tae import environment
+
 DEFAULT_EXPERIMENT = "tae"
 
 
@@ -88,12 +90,19 @@ def git_sha(root: str | Path | None = None) -> str:
     return out.stdout.strip() if out.returncode == 0 else "unknown"
 
 
+def environment_tags() -> dict[str, str]:
+    """The ``env.*`` tags of this process's environment (:func:`tae.environment.tags`)."""
+    return environment.tags(environment.current())
+
+
 def run_tags(**tags: str | None) -> dict[str, str]:
-    """Standard run tags (``git_sha``, ``dvc_stage``, ``dvc_exp``) plus the given non-empty ones."""
+    """Standard run tags (``git_sha``, ``dvc_stage``, ``dvc_exp``, the ``env.*`` versions) plus
+    the given non-empty ones."""
     base = {
         "git_sha": git_sha(),
         "dvc_stage": os.environ.get("DVC_STAGE", ""),
         "dvc_exp": os.environ.get("DVC_EXP_NAME", ""),
+        **environment_tags(),
     }
     base.update({k: str(v) for k, v in tags.items() if v is not None})
     return {k: v for k, v in base.items() if v}
@@ -160,7 +169,8 @@ def pipeline_folder() -> str:
 def parent_run_id(client: Any, experiment_id: str, key: str, start_time: int | None = None) -> str:
     """The id of the pipeline's parent run tagged ``tae.pipeline=<key>``, created when missing.
 
-    Its tags describe the pipeline run (git SHA, experiment, folder), none of its stages.
+    Its tags describe the pipeline run (git SHA, experiment, folder, the ``env.*`` versions), none
+    of its stages; its artifact ``environment.json`` lists every installed distribution.
     """
     found = client.search_runs([experiment_id], filter_string=f"tags.`tae.pipeline` = '{key}'", max_results=1)
     if found:
@@ -170,7 +180,8 @@ def parent_run_id(client: Any, experiment_id: str, key: str, start_time: int | N
                               "dvc_pipeline": folder}.items() if v}
     name = "pipeline" if folder == "." else f"pipeline-{Path(folder).name}"
     run = client.create_run(experiment_id, run_name=f"{name}-{key}", start_time=start_time,
-                            tags={**tags, "tae.pipeline": key, "tae.kind": "pipeline"})
+                            tags={**tags, **environment_tags(), "tae.pipeline": key, "tae.kind": "pipeline"})
+    client.log_dict(run.info.run_id, environment.current(), "environment.json")
     return run.info.run_id
 
 

@@ -1,4 +1,5 @@
-"""Write reports/: the paper's tables, significance companions, Fig. 3/4 style figures, speed table."""
+"""Write reports/: the paper's tables, significance companions, Fig. 3/4 style figures, speed table,
+and the environment they were made in (``environment.json``, named in every summary page)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,8 @@ from pathlib import Path
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from tae.data.index import write_text_atomic
+from tae import environment
+from tae.data.index import write_json_atomic, write_text_atomic
 from tae.evaluation.plots import plot_attribute_grid, plot_success_precision
 from tae.reporting.grid import Cell
 from tae.reporting.qualitative import qualitative_strip, tracks_for
@@ -85,7 +87,10 @@ def run(cfg: DictConfig) -> Path:
                               target_awareness_table(spec, rows, labels, diagnostics, "latex"))
         md_parts += [md, sig_md, aware_md]
         tex_parts.append(tex)
-    write_text_atomic(out / "tables.md", "\n".join(p for p in md_parts if p))
+    env = environment.current()
+    write_json_atomic(out / "environment.json", env)
+    env_note = f"Environment: {environment.summary(env)}. Every installed package: `environment.json`.\n"
+    write_text_atomic(out / "tables.md", "\n".join([*(p for p in md_parts if p), env_note]))
     write_text_atomic(out / "tables.tex", "\n".join(tex_parts))
 
     figures = report.figures
@@ -120,8 +125,8 @@ def run(cfg: DictConfig) -> Path:
         rows = speed_rows(Path(cfg.paths.data) / "enhanced", Path(cfg.paths.results), str(bench), enhancers,
                           list(pipeline.trackers), params)
         speed_parts.append(f"**Speed on {bench}**\n\n" + speed_markdown(rows, list(pipeline.trackers)))
-    write_text_atomic(out / "speed.md", "\n".join(speed_parts))
-    write_text_atomic(out / "results.md", _results_summary(cfg, md_parts, speed_parts))
+    write_text_atomic(out / "speed.md", "\n".join([*speed_parts, env_note]))
+    write_text_atomic(out / "results.md", _results_summary(cfg, md_parts, speed_parts, env_note))
     if cfg.get("mlflow", {}).get("enabled", True):
         _log_report(report, out, started)
     print(f"tae report: wrote {out}")
@@ -141,12 +146,12 @@ def _boxes(scored, cell: Cell, cfg: DictConfig, sequence: str) -> np.ndarray:
     return read_boxes(path, tuple(scored[cell].protocol.delimiters))
 
 
-def _results_summary(cfg: DictConfig, tables: list[str], speed: list[str]) -> str:
+def _results_summary(cfg: DictConfig, tables: list[str], speed: list[str], env_note: str) -> str:
     figures = [f"![{b} success plots](figures/{b}/trackers/success.png)" for b in cfg.pipeline.benchmarks]
     figures += [f"![{b} qualitative](figures/{b}/qualitative.png)" for b in cfg.pipeline.benchmarks]
     note = ("Scores on NightSynth, the embedded procedural benchmark: they show the pipeline working end to end "
             "and are NOT the paper's DarkSOT/UAVDark135 numbers.")
-    return "\n\n".join([note, *[t for t in tables if t], *speed, *figures]) + "\n"
+    return "\n\n".join([note, *[t for t in tables if t], *speed, *figures, env_note])
 
 
 def main(argv: list[str]) -> int:

@@ -72,7 +72,20 @@ class ResumableMLFlowLogger(MLFlowLogger):
         new = {k: v for k, v in flat.items() if k not in existing}
         if new:
             super().log_hyperparams(new)
-        for key, value in flat.items():
+        self._tag_changes(existing, flat)
+
+    @rank_zero_only
+    def log_resumed_tags(self, tags: dict[str, str]) -> None:
+        """On a resumed run (which keeps the tags it was created with): set the tags it lacks, and
+        a changed one (``env.torch`` after an upgrade) as ``resumed/<tag>``."""
+        existing = self.experiment.get_run(self.run_id).data.tags
+        for key, value in tags.items():
+            if key not in existing:
+                self.experiment.set_tag(self.run_id, key, value)
+        self._tag_changes(existing, tags)
+
+    def _tag_changes(self, existing: dict[str, str], values: dict[str, str]) -> None:
+        for key, value in values.items():
             if key in existing and existing[key] != value:
                 self.experiment.set_tag(self.run_id, f"resumed/{key}", value)
 
@@ -83,9 +96,12 @@ def _logger(cfg: MlflowConfig, out_dir: Path, resume: bool) -> MLFlowLogger:
     ensure_experiment(cfg.experiment, uri=cfg.uri, root=cfg.artifact_root)
     id_file = out_dir / RUN_ID_FILE
     run_id = id_file.read_text().strip() if resume and id_file.is_file() else None
-    return ResumableMLFlowLogger(
+    logger = ResumableMLFlowLogger(
         experiment_name=cfg.experiment, run_name=cfg.run_name, tracking_uri=cfg.uri, tags=cfg.tags or None, run_id=run_id
     )
+    if run_id is not None and cfg.tags:
+        logger.log_resumed_tags(cfg.tags)
+    return logger
 
 
 class RunIdRecorder(L.Callback):
