@@ -22,7 +22,7 @@ DOCS = REPO_ROOT / "docs"
 README = REPO_ROOT / "README.md"
 README_MAX_BYTES = 15_000
 REFERENCE_MAX_BYTES = 12_000  # a reference page fits a few screens
-SETUP_COMMAND = re.compile(r"pip install torch==\S+ && pip install -e \"\.\[[a-z,]+\]\"")
+SETUP_COMMAND = re.compile(r"pip install -r requirements\.lock && pip install --no-deps -e \.(?=\s|$)")
 LINK = re.compile(r"\]\(([^)\s]+)\)")
 
 
@@ -51,7 +51,7 @@ def site(tmp_path_factory) -> Path:
     """The site as `mkdocs build --strict` writes it (built once for the tests of this module)."""
     # Part of the default suite on purpose (CI installs the docs extra): a missing tool fails, not skips.
     missing = [m for m in ("mkdocs", "material", "mkdocstrings_handlers") if importlib.util.find_spec(m) is None]
-    assert not missing, f'{missing} not installed: the set-up command installs them (pip install -e ".[dev,docs]")'
+    assert not missing, f'{missing} not installed: the set-up command installs them (pip install -r requirements.lock)'
     out = tmp_path_factory.mktemp("docs") / "site"
     env = {**os.environ, "NO_MKDOCS_2_WARNING": "1"}
     cmd = [sys.executable, "-m", "mkdocs", "build", "--strict", "--config-file", str(REPO_ROOT / "mkdocs.yml"),
