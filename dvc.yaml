@@ -164,6 +164,7 @@ stages:
       - ${paths.metrics}/train            # TAG, noise, IoU and fusion weights of the trained enhancers
       - ${paths.code}/src/tae/reporting
       - ${paths.code}/src/tae/evaluation
+      - ${paths.code}/src/tae/environment.py   # the environment named in every report
     params:
       - evaluation
       - pipeline
