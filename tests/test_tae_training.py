@@ -174,6 +174,7 @@ def test_train_stage_logs_params_metrics_and_image_grids(tmp_path, toy, monkeypa
     run = client.get_run((out / "mlflow_run_id").read_text())
     assert run.data.params["optim/optimizer"] == "adamw" and run.data.params["model/target_aware"] == "True"
     assert run.data.tags["variant"] == "ta_mc" and run.data.tags["enhancer"] == "tae"
+    assert run.data.tags["env.torch"] == torch.__version__ and run.data.tags["env.lock"]  # the versions it ran with
     parent = client.get_run(run.data.tags["mlflow.parentRunId"])  # nested under the pipeline's run
     assert parent.data.tags["tae.kind"] == "pipeline" and run.data.tags["dvc_stage"] == "train"
     assert parent.info.status == "FINISHED" and parent.info.end_time >= run.info.end_time
@@ -190,12 +191,20 @@ def test_train_stage_logs_params_metrics_and_image_grids(tmp_path, toy, monkeypa
     # the zoo loads the Lightning checkpoint directly
     enhancer = load_enhancer("tae", weights=out / "best.ckpt")
     assert enhancer(torch.rand(1, 3, 40, 30)).shape == (1, 3, 40, 30)
-    # resuming with more epochs continues the same MLflow run (params are immutable there)
+    # resuming with more epochs continues the same MLflow run (params are immutable there), under
+    # another torch here: the run keeps the version it started with and records the new one beside it
+    from tae import environment
+
+    upgraded = environment.describe()
+    upgraded["packages"] = {**upgraded["packages"], "torch": "9.9.9"}
+    monkeypatch.setattr(environment, "current", lambda: upgraded)
     train.run(_cfg(tmp_path, toy, "resume=true", "train.epochs=3"))
     assert (out / "mlflow_run_id").read_text() == run.info.run_id
     # (Lightning re-runs the validation of the checkpointed epoch on restart: same step, same value)
     assert sorted({m.step for m in client.get_metric_history(run.info.run_id, "val/loss")}) == [0, 1, 2]
-    assert client.get_run(run.info.run_id).data.tags["resumed/train/epochs"] == "3"
+    resumed = client.get_run(run.info.run_id).data.tags
+    assert resumed["resumed/train/epochs"] == "3"
+    assert resumed["env.torch"] == torch.__version__ and resumed["resumed/env.torch"] == "9.9.9"
 
 
 class _Crash(L.Callback):
