@@ -19,6 +19,7 @@ Then install it (``pip install -r requirements.lock``) and run the tests.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import os
 import re
 import subprocess
@@ -81,6 +82,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="re-resolve this package (and what it needs); repeatable")
     parser.add_argument("--torch", help="the torch release to pin (default: the lock's)")
     args, extra = parser.parse_known_args(argv)
+    if importlib.util.find_spec("piptools") is None:
+        parser.error(f"pip-tools is not installed for {sys.executable} (the set-up command installs it)")
     extra = [a for a in extra if a != "--"]
     before = LOCK.read_text(encoding="utf-8") if LOCK.is_file() else ""
     torch = args.torch or torch_release(LOCK)
