@@ -6,6 +6,7 @@ defaults:
   - trainer: cpu
   - train: default
   - train_enhancer: default
+  - train_tracker: default
   - export: default
   - enhancer: none
   - tracker: csrt

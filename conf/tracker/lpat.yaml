@@ -2,8 +2,13 @@
 # weights: the authors' general_model.pth (not shipped; docs/trackers.md says where it is published).
 _target_: tae.trackers.make_tracker
 name: lpat
-weights: null            # path to general_model.pth
+weights: null            # path to general_model.pth, or a `tae train-tracker` models/<run>/last.ckpt
 device: cpu              # cpu | cuda | cuda:1
+options_from_checkpoint: true  # a tae train-tracker checkpoint gives the network size it was trained at
+# network size (null: from the checkpoint, else the official value)
+backbone_width: null     # AlexNet channel multiplier (official 1.0)
+head_channels: null      # head width (official 192)
+embed_channels: null     # correction-path width (official 512)
 # official hyper-parameters (experiments/config.yaml over pysot/core/config.py)
 exemplar_size: 127       # TRACK.EXEMPLAR_SIZE
 instance_size: 287       # TRACK.INSTANCE_SIZE

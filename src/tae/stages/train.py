@@ -89,6 +89,44 @@ def build_datamodule(tcfg: DictConfig, cfg: DictConfig, modalities: tuple[str, .
     return datamodule, benchmark.name
 
 
+def trainer_settings(cfg: DictConfig, tcfg: DictConfig) -> tuple[dict[str, Any], int]:
+    """``cfg.trainer`` as ``lightning.Trainer`` options (``tcfg.steps`` as ``max_steps``) and the
+    epoch bound (``-1``: steps alone bound the run)."""
+    trainer_options: dict[str, Any] = OmegaConf.to_container(cfg.trainer, resolve=True)  # type: ignore[assignment]
+    _refuse_ddp_in_multirun(str(trainer_options.get("strategy", "auto")))
+    if tcfg.get("steps"):
+        trainer_options["max_steps"] = int(tcfg.steps)
+    epochs = int(tcfg.epochs) if tcfg.get("epochs") is not None else -1
+    return trainer_options, epochs
+
+
+def fit_recorded(
+    tcfg: DictConfig, module: Any, datamodule: Any, *, data_name: str, tags: dict[str, str], stage: str,
+    trainer_options: dict[str, Any], epochs: int, callbacks: tuple = (),
+) -> dict[str, Any]:
+    """``tae.training.fit`` under the pipeline's MLflow parent run (when ``tcfg.mlflow.enabled``),
+    as run ``tcfg.run_name`` tagged ``tags`` (``run_tags``: benchmark, model, variant, ...) and
+    ``dvc_stage=stage``; checkpoints under ``tcfg.out_dir``."""
+    from tae.training import MlflowConfig, fit
+
+    span = pipeline_span(tcfg.mlflow.experiment) if tcfg.mlflow.enabled else nullcontext(None)
+    with span as parent:
+        mlflow = None
+        if tcfg.mlflow.enabled:
+            run = run_tags(benchmark=data_name, **tags)
+            if parent is not None:
+                run["mlflow.parentRunId"] = parent
+            run["dvc_stage"] = run.get("dvc_stage") or stage
+            mlflow = MlflowConfig(
+                uri=tracking_uri(), experiment=tcfg.mlflow.experiment, run_name=tcfg.run_name, tags=run,
+                artifact_root=project_root(),
+            )
+        return fit(
+            module, datamodule, tcfg.out_dir, epochs=epochs, seed=int(tcfg.seed), resume=bool(tcfg.resume),
+            trainer_options=trainer_options, mlflow=mlflow, grid_samples=int(tcfg.grid_samples), callbacks=callbacks,
+        )
+
+
 def train_model(
     cfg: DictConfig, model_cfg: DictConfig, tcfg: DictConfig, *, variant: str, stage: str
 ) -> dict[str, Any]:
@@ -98,13 +136,9 @@ def train_model(
     import lightning as L
     from lightning.pytorch.utilities import rank_zero_only
 
-    from tae.training import EnhancerModule, MlflowConfig, fit
+    from tae.training import EnhancerModule
 
-    trainer_options: dict[str, Any] = OmegaConf.to_container(cfg.trainer, resolve=True)  # type: ignore[assignment]
-    _refuse_ddp_in_multirun(str(trainer_options.get("strategy", "auto")))
-    if tcfg.get("steps"):
-        trainer_options["max_steps"] = int(tcfg.steps)
-    epochs = int(tcfg.epochs) if tcfg.get("epochs") is not None else -1  # -1: steps alone bound the run
+    trainer_options, epochs = trainer_settings(cfg, tcfg)
     L.seed_everything(int(tcfg.seed), workers=True)  # the initial weights come from the seed too
     enhancer = build_enhancer(model_cfg)
     if not enhancer.trainable:
@@ -116,24 +150,10 @@ def train_model(
         "benchmark": data_name,
     }
     module = EnhancerModule(enhancer, OmegaConf.to_container(tcfg.optim, resolve=True), hparams=hparams)
-    span = pipeline_span(tcfg.mlflow.experiment) if tcfg.mlflow.enabled else nullcontext(None)
-    with span as parent:
-        mlflow = None
-        if tcfg.mlflow.enabled:
-            tags = run_tags(benchmark=data_name, enhancer=enhancer.name, variant=variant)
-            if parent is not None:
-                tags["mlflow.parentRunId"] = parent
-            tags["dvc_stage"] = tags.get("dvc_stage") or stage
-            mlflow = MlflowConfig(
-                uri=tracking_uri(), experiment=tcfg.mlflow.experiment, run_name=tcfg.run_name, tags=tags,
-                artifact_root=project_root(),
-            )
-        split_metrics = split_metrics_callback(datamodule, tcfg, cfg)
-        result = fit(
-            module, datamodule, tcfg.out_dir, epochs=epochs, seed=int(tcfg.seed), resume=bool(tcfg.resume),
-            trainer_options=trainer_options, mlflow=mlflow, grid_samples=int(tcfg.grid_samples),
-            callbacks=[split_metrics] if split_metrics else (),
-        )
+    split_metrics = split_metrics_callback(datamodule, tcfg, cfg)
+    result = fit_recorded(tcfg, module, datamodule, data_name=data_name, tags={"enhancer": enhancer.name, "variant": variant},
+                          stage=stage, trainer_options=trainer_options, epochs=epochs,
+                          callbacks=(split_metrics,) if split_metrics else ())
     if split_metrics and split_metrics.metrics:
         result[split_metrics.prefix] = split_metrics.metrics
     if rank_zero_only.rank == 0:  # under ddp every rank runs this stage; under ddp_spawn only rank 0 returns

@@ -10,6 +10,11 @@ A ported tracker subclasses ``DeepTracker`` and defines
   each crop as a uint8 array and passing it through ``network_crop`` (which applies the crop
   hook of ``tae.trackers.base``).
 
+``architecture`` (a class attribute) names the network's size options with the official values;
+``Tracker(weights=path, options_from_checkpoint=True)`` takes them from a ``tae train-tracker``
+checkpoint (its ``hyper_parameters.network``), so a pipeline names only the file; a checkpoint
+without them (the authors' release) is the official architecture. Explicit options win.
+
 ``Tracker(weights=path, device=...)`` reads the file with ``torch.load(weights_only=True)``,
 unwraps ``net`` / ``model`` / ``state_dict`` containers and ``module.`` prefixes, and loads it
 strictly: a missing, foreign or truncated file gives one line naming the file and the
@@ -28,7 +33,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from tae.enhancers.base import CheckpointError, load_state_strict, read_checkpoint
+from tae.enhancers.base import CheckpointError, load_checkpoint_file, load_state_strict, read_checkpoint
 from tae.trackers.base import TRACKERS, Hook, Tracker
 
 ColourOrder = Literal["rgb", "bgr"]
@@ -69,6 +74,18 @@ def load_tracker_weights(network: nn.Module, weights: str | Path, name: str, che
     load_state_strict(network, read_checkpoint(path), path, kind=f"the {name} tracker's network (from {checkpoint.file})")
 
 
+def checkpoint_architecture(weights: str | Path, name: str) -> dict[str, Any]:
+    """The network options a ``tae train-tracker`` checkpoint was trained with (``{}`` for a file
+    without them, such as the authors' release)."""
+    obj = load_checkpoint_file(Path(weights).expanduser())
+    hparams = obj.get("hyper_parameters") if isinstance(obj, dict) else None
+    if not isinstance(hparams, dict) or "network" not in hparams:
+        return {}
+    if hparams.get("tracker", name) != name:
+        raise CheckpointError(f"{weights}: was trained for tracker {hparams.get('tracker')!r}, not {name!r}")
+    return dict(hparams["network"])
+
+
 class DeepTracker(Tracker):
     """A tracker around a neural network, with the ``"crops"`` enhancer hook."""
 
@@ -76,9 +93,24 @@ class DeepTracker(Tracker):
     checkpoint: ClassVar[Checkpoint]
     network_order: ClassVar[ColourOrder] = "bgr"
     """Colour order of the crops fed to the network (what ``enhance_crop`` is told)."""
+    architecture: ClassVar[dict[str, Any]] = {}
+    """The network's size options and their official values (``build_network`` reads ``self.architecture``)."""
 
-    def __init__(self, weights: str | Path | None = None, device: str = "cpu", network: Any = None) -> None:
+    def __init__(self, weights: str | Path | None = None, device: str = "cpu", network: Any = None,
+                 options_from_checkpoint: bool = False, **architecture: Any) -> None:
         super().__init__()
+        known = type(self).architecture
+        unknown = sorted(set(architecture) - set(known))
+        if unknown:
+            raise TypeError(f"tracker {self.name!r}: unknown network option(s) {', '.join(unknown)}"
+                            + (f"; it takes {', '.join(sorted(known))}" if known else ""))
+        chosen = dict(known)
+        if options_from_checkpoint and network is None and weights is not None and str(weights) not in ("", "???"):
+            path = Path(weights).expanduser()
+            if path.is_file():  # a missing file gets the error of the load below
+                chosen.update(checkpoint_architecture(path, self.name))
+        chosen.update({k: v for k, v in architecture.items() if v is not None})
+        self.architecture = chosen
         self.device = resolve_device(str(device))
         if network is None:
             if weights is None or str(weights) in ("", "???"):

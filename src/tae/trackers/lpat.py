@@ -59,7 +59,7 @@ class CorrectionNet(nn.Module):
     """Local element correction: a 1x1 branch and a 1x1 → 1x3 → 3x1 branch, projected, plus a
     shortcut (official ``correction_net``)."""
 
-    def __init__(self, cin: int, cout: int, b1: int = 18, b2: int = 24) -> None:
+    def __init__(self, cin: int, cout: int, b1: int = 18, b2: int = 24) -> None:  # b1, b2: fixed in the official code
         super().__init__()
         self.branch1 = BNConv(cin, b1)
         self.branch2 = nn.Sequential(BNConv(cin, b2), BNConv(b2, b2, (1, 3), (0, 1)), BNConv(b2, b2, (3, 1), (1, 0)))
@@ -104,11 +104,12 @@ def _paired_map(a: torch.Tensor, b: torch.Tensor, rows: int, cols: int) -> torch
 
 class EncoderLayer(nn.Module):
     """Local-recognition attention: queries from ``src``, keys/values from ``context`` (both through
-    depth-wise 3x3 embeddings), feed-forward, and the correction path added before ``norm3``."""
+    depth-wise 3x3 embeddings), feed-forward, and the correction path added before ``norm3``.
+    ``dropout`` (official 0.1) acts in training only, where the official layer has it."""
 
-    def __init__(self, d_model: int, nhead: int, dim_feedforward: int) -> None:
+    def __init__(self, d_model: int, nhead: int, dim_feedforward: int, inner: int = 512, dropout: float = 0.1) -> None:
         super().__init__()
-        self.self_attn = nn.MultiheadAttention(d_model, nhead)
+        self.self_attn = nn.MultiheadAttention(d_model, nhead, dropout=dropout)
         self.k_emb = nn.Conv2d(d_model, d_model, 3, 1, 1, groups=d_model, bias=False)
         self.q_emb = nn.Conv2d(d_model, d_model, 3, 1, 1, groups=d_model, bias=False)
         self.linear1 = nn.Linear(d_model, dim_feedforward)
@@ -117,7 +118,8 @@ class EncoderLayer(nn.Module):
         self.norm1 = nn.LayerNorm(d_model)
         self.norm2 = nn.LayerNorm(d_model)
         self.norm3 = nn.LayerNorm(d_model)
-        self.loc = LocalEmbed(d_model)
+        self.dropout, self.dropout1, self.dropout2 = (nn.Dropout(dropout) for _ in range(3))
+        self.loc = LocalEmbed(d_model, inner)
 
     def forward(self, src: torch.Tensor, context: torch.Tensor, pos: torch.Tensor, rows: int, cols: int,
                 mask: torch.Tensor) -> torch.Tensor:
@@ -125,31 +127,32 @@ class EncoderLayer(nn.Module):
         key = _as_seq(self.k_emb(_as_map(context + pos, rows, cols)))
         attended = self.self_attn(query, key, context, attn_mask=mask)[0]
         local = _as_seq(self.loc(_paired_map(src, context, rows, cols)))
-        src = self.norm1(src + attended)
-        src = self.norm2(src + self.linear2(F.relu(self.linear1(src))))
+        src = self.norm1(src + self.dropout1(attended))
+        src = self.norm2(src + self.dropout2(self.linear2(self.dropout(F.relu(self.linear1(src))))))
         return self.norm3(src + local)
 
 
 class DecoderLayer(nn.Module):
     """Self-attention, cross-attention to the encoder memory, feed-forward, and the correction path."""
 
-    def __init__(self, d_model: int, nhead: int, dim_feedforward: int) -> None:
+    def __init__(self, d_model: int, nhead: int, dim_feedforward: int, inner: int = 512, dropout: float = 0.1) -> None:
         super().__init__()
-        self.self_attn = nn.MultiheadAttention(d_model, nhead)
-        self.multihead_attn = nn.MultiheadAttention(d_model, nhead)
+        self.self_attn = nn.MultiheadAttention(d_model, nhead, dropout=dropout)
+        self.multihead_attn = nn.MultiheadAttention(d_model, nhead, dropout=dropout)
         self.linear1 = nn.Linear(d_model, dim_feedforward)
         self.linear2 = nn.Linear(dim_feedforward, d_model)
-        self.loc = LocalEmbed(d_model)
+        self.loc = LocalEmbed(d_model, inner)
         self.norm1 = nn.LayerNorm(d_model)
         self.norm2 = nn.LayerNorm(d_model)
         self.norm3 = nn.LayerNorm(d_model)
         self.norm4 = nn.LayerNorm(d_model)
+        self.dropout, self.dropout1, self.dropout2, self.dropout3 = (nn.Dropout(dropout) for _ in range(4))
 
     def forward(self, tgt: torch.Tensor, memory: torch.Tensor, pos: torch.Tensor, rows: int, cols: int) -> torch.Tensor:
-        tgt = self.norm1(tgt + self.self_attn(tgt + pos, tgt + pos, tgt)[0])
+        tgt = self.norm1(tgt + self.dropout1(self.self_attn(tgt + pos, tgt + pos, tgt)[0]))
         local = _as_seq(self.loc(_paired_map(tgt, memory, rows, cols)))
-        tgt = self.norm2(tgt + self.multihead_attn(tgt + pos, memory + pos, memory)[0])
-        tgt = self.norm3(tgt + self.linear2(F.relu(self.linear1(tgt))))
+        tgt = self.norm2(tgt + self.dropout2(self.multihead_attn(tgt + pos, memory + pos, memory)[0]))
+        tgt = self.norm3(tgt + self.dropout3(self.linear2(self.dropout(F.relu(self.linear1(tgt))))))
         return self.norm4(tgt + local)
 
 
@@ -171,12 +174,17 @@ class LocalFormer(nn.Module):
     """Two local-recognition encoders (layer-4 tokens over layer 3, then layer 5 over that memory)
     and one decoder on the corrected layer-5 tokens (official ``loformer``)."""
 
-    def __init__(self, d_model: int = 192, nhead: int = 8, dim_feedforward: int = 768) -> None:
+    def __init__(self, d_model: int = 192, nhead: int = 8, dim_feedforward: int = 768, inner: int = 512,
+                 dropout: float = 0.1) -> None:
         super().__init__()
         encoder_norm = nn.LayerNorm(d_model)  # one module for both encoders, as in the official code
-        self.encoder1 = Stack([EncoderLayer(d_model, nhead, dim_feedforward)], encoder_norm)
-        self.encoder2 = Stack([EncoderLayer(d_model, nhead, dim_feedforward)], encoder_norm)
-        self.decoder = Stack([DecoderLayer(d_model, nhead, dim_feedforward)], nn.LayerNorm(d_model))
+        self.encoder1 = Stack([EncoderLayer(d_model, nhead, dim_feedforward, inner, dropout)], encoder_norm)
+        self.encoder2 = Stack([EncoderLayer(d_model, nhead, dim_feedforward, inner, dropout)], encoder_norm)
+        self.decoder = Stack([DecoderLayer(d_model, nhead, dim_feedforward, inner, dropout)], nn.LayerNorm(d_model))
+        # the official `_reset_parameters` runs before `preset` exists: xavier on the layers only
+        for p in self.parameters():
+            if p.dim() > 1:
+                nn.init.xavier_uniform_(p)
         self.preset = CorrectionNet(d_model, d_model)
 
     def forward(self, t3: torch.Tensor, t4: torch.Tensor, t5: torch.Tensor, pos: torch.Tensor,
@@ -200,19 +208,28 @@ def local_window_mask(rows: int, cols: int, window: int = 5) -> torch.Tensor:
 
 
 class LPATHead(nn.Module):
-    """The official ``LOGO`` module (``grader``)."""
+    """The official ``LOGO`` module (``grader``) on backbone layers of ``in_channels`` (3, 4, 5).
 
-    def __init__(self, channel: int = 192, mask_size: int = 5) -> None:
+    ``channel`` (official 192; GroupNorm takes 32 groups, attention 8 heads: a multiple of 32) and
+    ``inner`` (the correction path's width, official 512) size it; initialised as the official
+    code does (``conv1`` weights N(0, 0.01), embeddings U(0, 1), the transformer layers xavier).
+    """
+
+    def __init__(self, channel: int = 192, mask_size: int = 5, in_channels: tuple[int, int, int] = (384, 384, 256),
+                 inner: int = 512, dropout: float = 0.1) -> None:
         super().__init__()
-        self.conv1 = conv_bn_relu(384, channel, stride=2, bias=False)
-        self.conv3 = conv_bn_relu(384, channel, stride=2, bias=False)
-        self.conv2 = conv_bn_relu(256, channel, stride=2, bias=False)
+        self.conv1 = conv_bn_relu(in_channels[0], channel, stride=2, bias=False)
+        self.conv3 = conv_bn_relu(in_channels[1], channel, stride=2, bias=False)
+        self.conv2 = conv_bn_relu(in_channels[2], channel, stride=2, bias=False)
+        nn.init.normal_(self.conv1[0].weight, std=0.01)
         self.convloc = nn.Sequential(*[m for _ in range(3) for m in conv_bn_relu(channel, channel, norm="gn")],
                                      nn.Conv2d(channel, 4, 3, padding=1))
         self.convcls = nn.Sequential(*[m for _ in range(3) for m in conv_bn_relu(channel, channel, norm="gn")])
         self.row_embed = nn.Embedding(50, channel // 2)
         self.col_embed = nn.Embedding(50, channel // 2)
-        self.transformer = LocalFormer(channel, 8, channel * 4)
+        nn.init.uniform_(self.row_embed.weight)
+        nn.init.uniform_(self.col_embed.weight)
+        self.transformer = LocalFormer(channel, 8, channel * 4, inner, dropout)
         self.cls1 = nn.Conv2d(channel, 2, 3, padding=1)
         self.cls2 = nn.Conv2d(channel, 1, 3, padding=1)
         self.mask_size = mask_size
@@ -242,19 +259,33 @@ class LPATHead(nn.Module):
 
 
 class LPATNet(nn.Module):
-    """The LPAT network (official ``ModelBuilder``): ``template(z)``, then ``track(x)``."""
+    """The LPAT network (official ``ModelBuilder``): ``template(z)``, then ``track(x)``; ``forward(z, x)``
+    for training. The defaults are the official sizes; ``backbone_width``, ``head_channels`` and
+    ``embed_channels`` shrink it (``budget=cpu``)."""
 
-    def __init__(self) -> None:
+    def __init__(self, backbone_width: float = 1.0, head_channels: int = 192, embed_channels: int = 512,
+                 dropout: float = 0.1) -> None:
         super().__init__()
-        self.backbone = AlexNet(returns=(3, 4, 5))
-        self.grader = LPATHead()
+        if head_channels % 32:
+            raise ValueError(f"LPAT head_channels must be a multiple of 32 (GroupNorm groups, 8 heads), got {head_channels}")
+        self.backbone = AlexNet(returns=(3, 4, 5), width=backbone_width)
+        self.grader = LPATHead(head_channels, in_channels=self.backbone.channels[3:], inner=embed_channels,
+                               dropout=dropout)
         self.zf: list[torch.Tensor] = []
 
     def template(self, z: torch.Tensor) -> None:
         self.zf = self.backbone(z)
 
     def track(self, x: torch.Tensor) -> dict[str, torch.Tensor]:
-        loc, cls1, cls2 = self.grader(self.backbone(x), self.zf)
+        return self._named(self.grader(self.backbone(x), self.zf))
+
+    def forward(self, z: torch.Tensor, x: torch.Tensor) -> dict[str, torch.Tensor]:
+        """Head outputs for template batch ``z`` and search batch ``x`` (the official training forward)."""
+        return self._named(self.grader(self.backbone(x), self.backbone(z)))
+
+    @staticmethod
+    def _named(outputs: tuple[torch.Tensor, ...]) -> dict[str, torch.Tensor]:
+        loc, cls1, cls2 = outputs
         return {"cls2": cls1, "cls3": cls2, "loc": loc}
 
 
@@ -271,10 +302,11 @@ class LPAT(DistanceGridTracker):
         "search_size": 287, "penalty_k": 0.385, "window_influence": 0.205, "lr": 0.285, "w2": 1.0, "w3": 1.0,
     }
     score_keys = ("cls2", "cls3")
+    architecture: ClassVar[dict[str, float]] = {"backbone_width": 1.0, "head_channels": 192, "embed_channels": 512}
 
-    @classmethod
-    def build_network(cls) -> nn.Module:
-        return LPATNet()
+    def build_network(self) -> nn.Module:  # type: ignore[override]
+        arch = self.architecture
+        return LPATNet(float(arch["backbone_width"]), int(arch["head_channels"]), int(arch["embed_channels"]))
 
 
 replay_pysot(LPAT)

@@ -36,13 +36,16 @@ from tae.trackers.parity import load_scripted_network, read_box_lines, read_fixt
 
 
 class AlexNet(nn.Module):
-    """AlexNet with BatchNorm (the pysot ``alexnet-bn`` backbone); returns layers ``returns`` (1-based)."""
+    """AlexNet with BatchNorm (the pysot ``alexnet-bn`` backbone); returns layers ``returns`` (1-based).
 
-    channels = (3, 96, 256, 384, 384, 256)
+    ``width`` scales every layer's channels (the official ``width_mult``: ``int(c * width)``).
+    """
 
-    def __init__(self, returns: tuple[int, ...] = (4, 5)) -> None:
+    full_channels = (3, 96, 256, 384, 384, 256)
+
+    def __init__(self, returns: tuple[int, ...] = (4, 5), width: float = 1.0) -> None:
         super().__init__()
-        c = self.channels
+        self.channels = c = (3, *(int(n * width) for n in self.full_channels[1:]))
         self.layer1 = nn.Sequential(nn.Conv2d(c[0], c[1], 11, stride=2), nn.BatchNorm2d(c[1]),
                                     nn.MaxPool2d(3, stride=2), nn.ReLU(inplace=True))
         self.layer2 = nn.Sequential(nn.Conv2d(c[1], c[2], 5), nn.BatchNorm2d(c[2]),
@@ -147,12 +150,13 @@ class PysotTracker(DeepTracker):
     """PRL/LPAT: keep the first ``s_z`` while the target covers over half the frame."""
 
     def __init__(self, weights: str | Path | None = None, device: str = "cpu", network: Any = None,
-                 **options: float) -> None:
+                 options_from_checkpoint: bool = False, **options: float) -> None:
+        architecture = {k: options.pop(k) for k in list(options) if k in self.architecture}
         unknown = sorted(set(options) - set(self.official))
         if unknown:
             raise TypeError(f"tracker {self.name!r}: unknown option(s) {', '.join(unknown)}; "
-                            f"it takes {', '.join(sorted(self.official))}")
-        super().__init__(weights, device, network)
+                            f"it takes {', '.join(sorted({*self.official, *self.architecture}))}")
+        super().__init__(weights, device, network, options_from_checkpoint, **architecture)
         self.options = {**self.official, **{k: float(v) for k, v in options.items()}}
         self.exemplar_size = int(self.options["exemplar_size"])
         self.instance_size = int(self.options["instance_size"])

@@ -1,4 +1,4 @@
-"""``fit``: train an enhancer with Lightning, MLflow logging, fixed-path checkpoints and resume.
+"""``fit``: train an enhancer or a tracker with Lightning, MLflow logging, fixed-path checkpoints and resume.
 
 Outputs under ``out_dir``: ``last.ckpt`` (end of the latest epoch; the final model),
 ``best.ckpt`` (lowest monitored loss), both written atomically beside their final name
@@ -19,17 +19,14 @@ from pathlib import Path
 from typing import Any
 
 import lightning as L
-import torch
 from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.fabric.utilities.logger import _convert_params, _flatten_dict
 from lightning.pytorch.loggers import MLFlowLogger
 from lightning.pytorch.utilities import rank_zero_only
 
 from tae.data.index import write_text_atomic
-from tae.training.callbacks import ImageGridLogger
 from tae.training.checkpoints import AtomicCheckpointIO
 from tae.training.data import SampleDataModule
-from tae.training.module import EnhancerModule
 
 RUN_ID_FILE = "mlflow_run_id"
 
@@ -113,7 +110,7 @@ warnings.filterwarnings("ignore", message=r"`isinstance\(treespec, LeafSpec\)` i
 
 
 def fit(
-    module: EnhancerModule,
+    module: L.LightningModule,
     datamodule: SampleDataModule,
     out_dir: str | Path,
     *,
@@ -126,6 +123,9 @@ def fit(
     callbacks: Sequence[L.Callback] = (),
 ) -> dict[str, Any]:
     """Train ``module`` on ``datamodule`` for ``epochs``; return the final metrics (nested).
+
+    ``module`` is an ``EnhancerModule`` or a ``TrackerModule``: it gives ``param_count`` and
+    ``image_logger(dataset, n)`` (the per-epoch MLflow image grid, or None).
 
     ``trainer_options`` go to ``lightning.Trainer`` (accelerator, devices, strategy, precision,
     num_nodes, limit_*_batches, log_every_n_steps, ...). ``callbacks`` are extra callbacks.
@@ -152,9 +152,9 @@ def fit(
         loggers.append(logger)
         all_callbacks.append(RunIdRecorder(out_dir / RUN_ID_FILE, logger.run_id))
         grid_set = datamodule.val_set if has_val else datamodule.train_set
-        n = min(grid_samples, len(grid_set))
-        if n:
-            all_callbacks.append(ImageGridLogger(torch.stack([grid_set[i]["low"] for i in range(n)])))
+        grid = module.image_logger(grid_set, min(grid_samples, len(grid_set)))
+        if grid is not None:
+            all_callbacks.append(grid)
     options = {"log_every_n_steps": 1, "deterministic": True, "enable_model_summary": False, **(trainer_options or {})}
     shapes = {key: tuple(value.shape) for key, value in module.state_dict().items()}
     trainer = L.Trainer(
@@ -174,7 +174,7 @@ def fit(
     result = nest(metrics)
     result["epochs"] = trainer.current_epoch
     result["global_step"] = trainer.global_step
-    result["params"] = module.enhancer.param_count
+    result["params"] = module.param_count
     if checkpoint.best_model_score is not None:
         result["best"] = {monitor: float(checkpoint.best_model_score)}
     return result

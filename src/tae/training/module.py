@@ -25,12 +25,13 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import lightning as L
+import numpy as np
 import torch
 
 from tae.enhancers.base import Enhancer
 
 OPTIMIZERS = ("adam", "adamw", "sgd")
-SCHEDULERS = (None, "step", "cosine", "warmup_cosine")
+SCHEDULERS = (None, "step", "cosine", "warmup_cosine", "warmup_log")
 
 
 @dataclass(frozen=True)
@@ -41,7 +42,11 @@ class OptimConfig:
     ``step_gamma`` every ``step_every`` epochs (StepLR); ``cosine`` = cosine from ``lr`` to
     ``eta_min`` over all epochs (CosineAnnealingLR, T_max = epochs); ``warmup_cosine`` = linear
     warmup ``lr * epoch / warmup_epochs`` (GradualWarmupScheduler, multiplier 1: epoch 0 runs at
-    lr 0), then cosine to ``eta_min`` over the remaining epochs. ``decay_biases``: one group, weight decay on every parameter (what
+    lr 0), then cosine to ``eta_min`` over the remaining epochs; ``warmup_log`` = pysot's
+    ``WarmUPScheduler``: ``warmup_lr`` (start, end) in ``warmup_epochs`` geometric steps, then
+    ``log_lr`` (start, end) log-spaced over the remaining epochs, each group at ``lr`` times that
+    value over ``log_lr[0]`` (pysot's ``lr_spaces[epoch] * initial_lr / start_lr``).
+    ``decay_biases``: one group, weight decay on every parameter (what
     ``optimizer(model.parameters(), weight_decay=...)`` in the baselines' code does). ``every``: step this optimiser on
     every ``every``-th iteration only (``submodules`` entries). ``submodules``: ``{child name:
     OptimConfig fields}``, optimised separately (their parameters leave the main optimiser).
@@ -63,6 +68,8 @@ class OptimConfig:
     step_gamma: float = 1.0
     warmup_epochs: int = 0
     eta_min: float = 0.0
+    warmup_lr: tuple[float, float] = (0.005, 0.01)
+    log_lr: tuple[float, float] = (0.01, 0.0001)
     decay_biases: bool = False
     every: int = 1
     submodules: dict[str, dict[str, Any]] = field(default_factory=dict)
@@ -75,7 +82,8 @@ class OptimConfig:
             raise ValueError(f"scheduler must be one of {SCHEDULERS}, got {self.scheduler!r}")
         if self.every < 1 or self.step_every < 1:
             raise ValueError(f"every and step_every must be >= 1, got {self.every}, {self.step_every}")
-        object.__setattr__(self, "betas", tuple(float(b) for b in self.betas))
+        for key in ("betas", "warmup_lr", "log_lr"):
+            object.__setattr__(self, key, tuple(float(b) for b in getattr(self, key)))
         object.__setattr__(self, "lr_scales", _flat_scales(self.lr_scales))
         for name, sub in self.submodules.items():
             if sub.get("submodules"):
@@ -94,7 +102,21 @@ class OptimConfig:
                 return epoch / self.warmup_epochs
             span = max(epochs - self.warmup_epochs, 1)
             return floor + (1.0 - floor) * (1.0 + math.cos(math.pi * (epoch - self.warmup_epochs) / span)) / 2.0
+        if self.scheduler == "warmup_log":
+            return float(self.lr_spaces(epochs)[min(epoch, epochs - 1)] / self.log_lr[0])
         return 1.0
+
+    def lr_spaces(self, epochs: int) -> np.ndarray:
+        """pysot's ``lr_spaces`` of ``warmup_log`` over ``epochs``: the warm-up's ``StepScheduler``
+        (step 1, ``mult = (end / start) ** (1 / warmup_epochs)``), then ``LogScheduler``'s logspace."""
+        warm = self.warmup_epochs
+        if epochs - warm < 1:
+            raise ValueError(f"scheduler warmup_log needs more epochs ({epochs}) than warmup_epochs ({warm})")
+        start, end = self.warmup_lr
+        mult = (end / start) ** (1.0 / warm) if warm else 1.0
+        warmup = start * mult ** np.arange(warm)
+        normal = np.logspace(math.log10(self.log_lr[0]), math.log10(self.log_lr[1]), epochs - warm)
+        return np.concatenate([warmup, normal])
 
     def build(
         self, module: torch.nn.Module, no_decay_names: set[str] = frozenset(), exclude: set[int] = frozenset()
@@ -149,6 +171,22 @@ def parameter_groups(
             for (decay, factor), params in sorted(groups.items(), key=lambda kv: (-kv[0][0], kv[0][1]))]
 
 
+def with_schedulers(module: L.LightningModule, optimisers: list[torch.optim.Optimizer], configs: list[OptimConfig]) -> Any:
+    """``configure_optimizers``' return value: the optimisers with an epoch-wise ``LambdaLR`` for
+    each config that has a ``scheduler`` (over the trainer's ``max_epochs``)."""
+    epochs = module.trainer.max_epochs if module._trainer is not None and module.trainer.max_epochs else 1
+    if epochs < 1 and any(cfg.scheduler for cfg in configs):
+        raise ValueError("an epoch-wise LR scheduler needs a bounded number of epochs (set epochs, not only steps)")
+    schedulers = [
+        torch.optim.lr_scheduler.LambdaLR(opt, lambda e, c=cfg: c.lr_factor(e, max(epochs, 1)))
+        for opt, cfg in zip(optimisers, configs, strict=True)
+        if cfg.scheduler
+    ]
+    if len(optimisers) == 1 and not schedulers:
+        return optimisers[0]
+    return optimisers, schedulers
+
+
 class EnhancerModule(L.LightningModule):
     """Wraps ``enhancer`` for training; ``enhancer_options`` are kept (plain) in ``hparams``."""
 
@@ -168,6 +206,17 @@ class EnhancerModule(L.LightningModule):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.enhancer(x)
+
+    @property
+    def param_count(self) -> int:
+        """Parameters of the model being trained."""
+        return self.enhancer.param_count
+
+    def image_logger(self, samples: Any, n: int) -> L.Callback | None:
+        """The per-epoch MLflow image grid of the first ``n`` samples of ``samples`` (a dataset)."""
+        from tae.training.callbacks import ImageGridLogger
+
+        return ImageGridLogger(torch.stack([samples[i]["low"] for i in range(n)])) if n else None
 
     def _log_terms(self, stage: str, terms: dict[str, torch.Tensor], batch_size: int) -> None:
         # epoch means under the plain names (train/loss_exp, val/loss, ...); the step-wise
@@ -230,17 +279,7 @@ class EnhancerModule(L.LightningModule):
         for name, cfg in zip(children, self._configs()[1:], strict=True):
             local = {n[len(name) + 1:] for n in no_decay if n.startswith(name + ".")}
             optimisers.append(cfg.build(children[name], local))
-        epochs = self.trainer.max_epochs if self._trainer is not None and self.trainer.max_epochs else 1
-        if epochs < 1 and any(cfg.scheduler for cfg in self._configs()):
-            raise ValueError("an epoch-wise LR scheduler needs a bounded number of epochs (set epochs, not only steps)")
-        schedulers = [
-            torch.optim.lr_scheduler.LambdaLR(opt, lambda e, c=cfg: c.lr_factor(e, max(epochs, 1)))
-            for opt, cfg in zip(optimisers, self._configs(), strict=True)
-            if cfg.scheduler
-        ]
-        if len(optimisers) == 1 and not schedulers:
-            return optimisers[0]
-        return optimisers, schedulers
+        return with_schedulers(self, optimisers, self._configs())
 
     def configure_gradient_clipping(self, optimizer, gradient_clip_val=None, gradient_clip_algorithm=None) -> None:
         # the clip lives in OptimConfig (the method's recipe), not in the trainer config
