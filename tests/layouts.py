@@ -98,3 +98,17 @@ def darksot(root: Path) -> Path:
             attributes(root / "att" / f"{seq}.txt", [1] * 6 + [0] * 6, sep=" ")
     (root / "classes.txt").write_text("car_001,Car\npeople_002,Pedestrian\nvan_003,van\n")
     return root
+
+
+def got10k(root: Path, n_train: int = 3, n_frames: int = 5, absent: int = 2) -> Path:
+    """GOT-10k's layout: train/list.txt and GOT-10k_Train_NNNNNN folders (8-digit frames, groundtruth,
+    absence and cover labels), frame ``absent`` of the first sequence out of view."""
+    names = [f"GOT-10k_Train_{i + 1:06d}" for i in range(n_train)]
+    for i, name in enumerate(names):
+        folder = root / "train" / name
+        frames(folder, n_frames, digits=8)
+        annotation(folder / "groundtruth.txt", boxes(n_frames, offset=i))
+        (folder / "absence.label").write_text("".join(f"{int(i == 0 and t == absent)}\n" for t in range(n_frames)))
+        (folder / "cover.label").write_text("".join(f"{0 if i == 0 and t == absent else 8}\n" for t in range(n_frames)))
+    (root / "train" / "list.txt").write_text("\n".join(names) + "\n")
+    return root

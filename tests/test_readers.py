@@ -475,3 +475,42 @@ def test_nat2021_fewer_boxes_than_frames(tmp_path):
     with collect_report() as report:
         bench = read_benchmark("nat2021", root=root)
     assert len(bench["N02001"]) == 2 and report.truncated == {"N02001": (4, 2)}
+
+
+# ------------------------------------------------------------------ GOT-10k
+
+
+def test_got10k_reads_the_train_subset_with_absent_frames_as_no_box(tmp_path):
+    root = layouts.got10k(tmp_path / "GOT-10k")
+    with collect_report() as report:
+        bench = read_benchmark("got10k", root=root, subsets=["train"])
+    assert bench.splits == {"train": [f"GOT-10k_Train_{i:06d}" for i in (1, 2, 3)]}
+    seq = bench["GOT-10k_Train_000001"]
+    assert len(seq) == 5 and seq.frames[0].name == "00000001.jpg"
+    assert np.isnan(seq.gt[2]).all() and np.isfinite(np.delete(seq.gt, 2, axis=0)).all()
+    np.testing.assert_array_equal(bench["GOT-10k_Train_000002"].gt, layouts.boxes(5, offset=1))
+    assert any("train has 3 sequences, published 9335" in w for w in report.warnings)
+
+
+@pytest.mark.parametrize("damage, message", [
+    (lambda f: (f / "absence.label").write_text("0\n0\n"), r"absence.label: 2 values for 5 frames"),
+    (lambda f: (f / "cover.label").write_text("8\n8\n9\n8\n8\n"), r"cover.label: value 9 outside 0..8"),
+    (lambda f: (f / "cover.label").unlink(), r"cover.label: file does not exist"),
+    (lambda f: (f / "00000005.jpg").unlink(), r"groundtruth.txt: 5 boxes for 4 frames"),
+])
+def test_got10k_counts_are_validated(tmp_path, damage, message):
+    root = layouts.got10k(tmp_path / "GOT-10k")
+    damage(root / "train" / "GOT-10k_Train_000002")
+    with pytest.raises(DataFormatError, match=message):
+        read_benchmark("got10k", root=root, subsets=["train"])
+
+
+@pytest.mark.parametrize("listed, message", [
+    ("GOT-10k_Train_000009", "lists 'GOT-10k_Train_000009', which is not a folder"),
+    ("../escape", "is not a sequence folder name"),
+])
+def test_got10k_list_names_only_folders_of_the_subset(tmp_path, listed, message):
+    root = layouts.got10k(tmp_path / "GOT-10k")
+    (root / "train" / "list.txt").write_text(f"GOT-10k_Train_000001\n{listed}\n")
+    with pytest.raises(DataFormatError, match=message):
+        read_benchmark("got10k", root=root, subsets=["train"])

@@ -25,3 +25,18 @@ train_enhancer:
   batch_size: ${train.batch_size}
   data:
     crop_size: ${train.data.crop_size}
+# `tae train-tracker`: LPAT from scratch (no ImageNet AlexNet-BN here), a quarter of its width, every
+# layer trained from the first epoch at the head's learning rate (docs/trackers.md: what changes and why).
+train_tracker:
+  epochs: 16
+  batch_size: 16
+  loss_groups: 1
+  pairs_per_epoch: 256
+  num_workers: 0
+  cache_frames: 1024
+  val_repeats: 4
+  network: {backbone_width: 0.25, head_channels: 64, embed_channels: 128}
+  backbone: {train_layers: [layer1, layer2, layer3, layer4, layer5], train_epoch: 0}
+  optim:
+    warmup_epochs: 1
+    lr_scales: {backbone: 1.0}

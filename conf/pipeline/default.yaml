@@ -14,6 +14,7 @@ defaults:
   - /dataset@datasets.nat2021l: nat2021l
   - /dataset@datasets.uav123: uav123
   - /dataset@datasets.otb: otb
+  - /dataset@datasets.got10k: got10k
   - /dataset@datasets.stills: stills
   - /enhancer@enhancers.none: none
   - /enhancer@enhancers.gamma: gamma

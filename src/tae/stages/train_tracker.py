@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 from typing import Any
 
@@ -59,9 +60,10 @@ def load_backbone(network: Any, weights: str | None, backbone: dict[str, Any]) -
         raise ConfigError(FROZEN_FROM_SCRATCH.format(layers=", ".join(never) or "none", epochs=backbone["train_epoch"]))
 
 
-def run(cfg: DictConfig) -> dict[str, Any]:
+def run(cfg: DictConfig, callbacks: tuple = ()) -> dict[str, Any]:
     """Train ``cfg.tracker``'s network on ``train_tracker.split`` of the benchmark; write checkpoints
-    and ``train_tracker.metrics_file``."""
+    and ``train_tracker.metrics_file`` (with the training's wall-clock ``seconds``). ``callbacks``:
+    extra Lightning callbacks (``benchmarks/tracker_training_curve.py`` snapshots every epoch)."""
     import lightning as L
     from lightning.pytorch.utilities import rank_zero_only
 
@@ -95,8 +97,10 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     schedule = {k: v for k, v in plain["backbone"].items() if k != "weights"}
     module = TrackerModule(network, rule, plain["optim"], schedule, int(tcfg.loss_groups),
                            hparams={"network": arch, "train_tracker": plain, "benchmark": benchmark.name})
+    started = time.perf_counter()
     result = fit_recorded(tcfg, module, datamodule, data_name=benchmark.name, tags={"tracker": name, "variant": str(tcfg.frames)},
-                          stage="train-tracker", trainer_options=trainer_options, epochs=epochs)
+                          stage="train-tracker", trainer_options=trainer_options, epochs=epochs, callbacks=tuple(callbacks))
+    result["seconds"] = round(time.perf_counter() - started, 1)
     result["pairs_seen"] = int(result["global_step"]) * int(tcfg.batch_size)
     if rank_zero_only.rank == 0:
         write_json_atomic(tcfg.metrics_file, {"run": tcfg.run_name, "tracker": name, "frames": str(tcfg.frames),

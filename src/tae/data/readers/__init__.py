@@ -22,6 +22,7 @@ from tae.data.readers.common import (
     read_attribute_file,
 )
 from tae.data.readers.darksot import DARKSOT_ATTRIBUTES, DARKSOT_CLASSES, PUBLISHED_COUNTS, read_darksot
+from tae.data.readers.got10k import read_got10k
 from tae.data.readers.layout import (
     NAT2021_ATTRIBUTES,
     UAV123_ATTRIBUTES,
@@ -46,6 +47,7 @@ READERS: dict[str, Callable[..., Benchmark] | str] = {
     "sequence_folders": read_sequence_folders,
     "pysot_json": read_pysot_json,
     "darksot": read_darksot,
+    "got10k": read_got10k,
     "layout": read_layout,
     "nightsynth": "tae.data.nightsynth:build_benchmark",
     "stills": "tae.data.stills:build_stills",
@@ -110,6 +112,7 @@ __all__ = [
     "read_attribute_file",
     "read_benchmark",
     "read_darksot",
+    "read_got10k",
     "read_darktrack2021",
     "read_layout",
     "read_nat2021",
