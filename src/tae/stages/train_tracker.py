@@ -95,7 +95,7 @@ def run(cfg: DictConfig, callbacks: tuple = ()) -> dict[str, Any]:
 
     arch = {**find(name).architecture, **architecture}
     schedule = {k: v for k, v in plain["backbone"].items() if k != "weights"}
-    module = TrackerModule(network, rule, plain["optim"], schedule, int(tcfg.loss_groups),
+    module = TrackerModule(network, rule, plain["optim"], schedule, int(tcfg.loss_groups), seed=int(tcfg.seed),
                            hparams={"network": arch, "train_tracker": plain, "benchmark": benchmark.name})
     started = time.perf_counter()
     result = fit_recorded(tcfg, module, datamodule, data_name=benchmark.name, tags={"tracker": name, "variant": str(tcfg.frames)},

@@ -12,7 +12,8 @@
   in train mode otherwise (the official behaviour of a run starting at or after ``TRAIN_EPOCH``);
 * ``TrackerModule``: SGD over the network (``OptimConfig``: backbone at ``lr_scales.backbone``, the
   official ``LAYERS_LR``), the pysot warm-up + log schedule, gradient clipping, and the official
-  skip of a step whose loss is NaN, infinite or above 1e4. ``loss_groups`` > 1 computes the
+  skip of a step whose loss is NaN, infinite or above 1e4; dropout draws from a generator seeded by
+  (seed, step), so a resumed run equals the uninterrupted one. ``loss_groups`` > 1 computes the
   forward pass and loss per group of the batch and averages them, as ``nn.DataParallel`` over that
   many GPUs did for the official runs (BatchNorm statistics per group).
 """
@@ -24,6 +25,7 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import lightning as L
+import numpy as np
 import torch
 from torch import nn
 
@@ -104,13 +106,14 @@ class TrackerModule(L.LightningModule):
 
     def __init__(self, network: nn.Module, rule: Any, optim: OptimConfig | dict[str, Any],
                  backbone: BackboneSchedule | dict[str, Any] | None = None, loss_groups: int = 1,
-                 hparams: dict[str, Any] | None = None) -> None:
+                 seed: int = 0, hparams: dict[str, Any] | None = None) -> None:
         super().__init__()
         self.model = network
         self.rule = rule
         self.optim = optim if isinstance(optim, OptimConfig) else OptimConfig(**optim)
         self.schedule = backbone if isinstance(backbone, BackboneSchedule) else BackboneSchedule(**(backbone or {}))
         self.loss_groups = max(1, int(loss_groups))
+        self.seed = int(seed)
         self.save_hyperparameters({"tracker": rule.name, "optim": asdict(self.optim), "backbone": asdict(self.schedule),
                                    "loss_groups": self.loss_groups, **(hparams or {})})
 
@@ -144,6 +147,8 @@ class TrackerModule(L.LightningModule):
     def on_train_batch_start(self, batch: Any, batch_idx: int) -> None:
         # Lightning puts every module in train mode around validation: frozen BatchNorms go back to eval
         self.schedule.apply(self.model.backbone, self.current_epoch, parameters=False)
+        # dropout masks from (seed, step) alone: a resumed run draws those of the uninterrupted one
+        torch.manual_seed(int(np.random.SeedSequence([self.seed, self.global_step]).generate_state(1)[0]))
 
     def training_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> torch.Tensor | None:
         terms = self.losses(batch)
