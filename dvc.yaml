@@ -61,6 +61,26 @@ stages:
       - ${paths.metrics}/train/${item.enhancer}.json:
           cache: false
 
+  train_tracker:
+    matrix:
+      tracker: ${pipeline.trained_trackers_in_use}
+    cmd: >-
+      tae train-tracker --params params.yaml dataset=${pipeline.train_benchmark} tracker=${item.tracker}
+      train_tracker.run_name=${item.tracker} train_tracker.out_dir=${paths.models}/${item.tracker}
+      train_tracker.metrics_file=${paths.metrics}/train/${item.tracker}.json
+    deps:
+      - ${paths.prepared}/${pipeline.train_benchmark}
+      - ${paths.code}/src/tae/training
+      - ${paths.code}/src/tae/trackers
+    params:
+      - train_tracker
+      - trainer
+      - seed
+    outs:
+      - ${paths.models}/${item.tracker}
+      - ${paths.metrics}/train/${item.tracker}.json:
+          cache: false
+
   enhance:
     matrix:
       benchmark: ${pipeline.benchmarks}
@@ -94,10 +114,12 @@ stages:
     outs:
       - ${paths.data}/enhanced/${item.benchmark}/${item.enhancer}
 
+  # Trackers without weights to train (OpenCV) and those `train_tracker` trains (their checkpoint is a
+  # dependency): the same three runs each, without an enhancer, with each enhancer, and by day (`clean`).
   track_baseline:
     matrix:
       benchmark: ${pipeline.benchmarks}
-      tracker: ${pipeline.trackers}
+      tracker: ${pipeline.untrained_trackers_in_use}
     cmd: >-
       tae track --params params.yaml dataset=${item.benchmark} tracker=${item.tracker}
       enhancer=${pipeline.baseline_enhancer}
@@ -110,10 +132,27 @@ stages:
     outs:
       - ${paths.results}/${item.benchmark}/${item.tracker}/${pipeline.baseline_enhancer}
 
+  track_baseline_trained:
+    matrix:
+      benchmark: ${pipeline.benchmarks}
+      tracker: ${pipeline.trained_trackers_in_use}
+    cmd: >-
+      tae track --params params.yaml dataset=${item.benchmark} tracker=${item.tracker}
+      enhancer=${pipeline.baseline_enhancer}
+    deps:
+      - ${paths.prepared}/${item.benchmark}
+      - ${paths.models}/${item.tracker}
+      - ${paths.code}/src/tae/trackers
+    params:
+      - trackers.${item.tracker}
+      - track
+    outs:
+      - ${paths.results}/${item.benchmark}/${item.tracker}/${pipeline.baseline_enhancer}
+
   track:
     matrix:
       benchmark: ${pipeline.benchmarks}
-      tracker: ${pipeline.trackers}
+      tracker: ${pipeline.untrained_trackers_in_use}
       enhancer: ${pipeline.enhancers}
     cmd: >-
       tae track --params params.yaml dataset=${item.benchmark} tracker=${item.tracker}
@@ -131,6 +170,59 @@ stages:
       - track
     outs:
       - ${paths.results}/${item.benchmark}/${item.tracker}/${item.enhancer}
+
+  track_trained:
+    matrix:
+      benchmark: ${pipeline.benchmarks}
+      tracker: ${pipeline.trained_trackers_in_use}
+      enhancer: ${pipeline.enhancers}
+    cmd: >-
+      tae track --params params.yaml dataset=${item.benchmark} tracker=${item.tracker}
+      enhancer=${item.enhancer} track.label=${item.enhancer}
+    deps:
+      - ${paths.prepared}/${item.benchmark}
+      - ${paths.data}/enhanced/${item.benchmark}/${item.enhancer}
+      - ${paths.models}/${item.tracker}
+      - ${paths.code}/src/tae/trackers
+    params:
+      - trackers.${item.tracker}
+      - enhancers.${item.enhancer}
+      - track
+    outs:
+      - ${paths.results}/${item.benchmark}/${item.tracker}/${item.enhancer}
+
+  track_clean:
+    matrix:
+      benchmark: ${pipeline.clean_in_use}
+      tracker: ${pipeline.untrained_trackers_in_use}
+    cmd: >-
+      tae track --params params.yaml dataset=${item.benchmark} tracker=${item.tracker}
+      enhancer=none track.frames=high
+    deps:
+      - ${paths.prepared}/${item.benchmark}
+      - ${paths.code}/src/tae/trackers
+    params:
+      - trackers.${item.tracker}
+      - track
+    outs:
+      - ${paths.results}/${item.benchmark}/${item.tracker}/clean
+
+  track_clean_trained:
+    matrix:
+      benchmark: ${pipeline.clean_in_use}
+      tracker: ${pipeline.trained_trackers_in_use}
+    cmd: >-
+      tae track --params params.yaml dataset=${item.benchmark} tracker=${item.tracker}
+      enhancer=none track.frames=high
+    deps:
+      - ${paths.prepared}/${item.benchmark}
+      - ${paths.models}/${item.tracker}
+      - ${paths.code}/src/tae/trackers
+    params:
+      - trackers.${item.tracker}
+      - track
+    outs:
+      - ${paths.results}/${item.benchmark}/${item.tracker}/clean
 
   evaluate:
     cmd: tae evaluate --params params.yaml

@@ -79,7 +79,7 @@ def test_stage_help_marks_the_selection_after_overrides():
     assert status == 0
     tracker = next(line for line in out.splitlines() if line.strip().startswith("tracker:"))
     assert "kcf*" in tracker and "csrt*" not in tracker
-    assert "track.mode=offline" in out
+    assert "track.mode=auto" in out
 
 
 @pytest.mark.parametrize("command", STAGE_MAIN_COMMANDS)

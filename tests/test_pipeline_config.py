@@ -42,10 +42,16 @@ def test_every_experiment_composes_and_its_registries_instantiate(overrides):
                 instantiate(spec)
             assert name in str(err.value)
             continue
+        if name in cfg.pipeline.trained_trackers:  # `tae train-tracker` writes it first
+            assert spec["weights"] == f"{cfg.paths.models}/{name}/last.ckpt" and spec["options_from_checkpoint"]
+            with pytest.raises(Exception, match="checkpoint file does not exist"):
+                instantiate(spec)
+            continue
         assert instantiate(spec).name == node.name
     pipeline = cfg.pipeline
     for key, registry in (("enhancers", "enhancers"), ("trained_enhancers", "enhancers"), ("models", "models"),
-                          ("trackers", "trackers"), ("benchmarks", "datasets")):
+                          ("trackers", "trackers"), ("trained_trackers", "trackers"), ("benchmarks", "datasets"),
+                          ("clean_benchmarks", "datasets")):
         missing = [n for n in pipeline[key] if n not in cfg[registry]]
         assert not missing, f"pipeline.{key} names {missing}, which are not in `{registry}`"
     for table in cfg.report.tables:

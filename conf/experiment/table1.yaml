@@ -2,20 +2,18 @@
 # Table 1: trackers with and without TAE on every benchmark. On real data:
 #   tae compose --pipeline pipelines/table1 budget=paper trainer=gpu 'pipeline.benchmarks=[darksot,uavdark135]' \
 #     pipeline.train_benchmark=darksot datasets.darksot.root=/data/DarkSOT datasets.uavdark135.root=/data/UAVDark135
-# The paper's five deep trackers are registered (conf/pipeline/default.yaml); give their checkpoints and
-# list them to run them:
-#   'pipeline.trackers=[lpat,siamapn_pp,prl,ostrack,ortrack]' trackers.lpat.weights=/w/general_model.pth \
+# On NightSynth, LPAT is the one `tae train-tracker` trains by day. The paper's five deep trackers are
+# registered (conf/pipeline/default.yaml); on real data give their checkpoints and list them:
+#   'pipeline.trackers=[lpat,siamapn_pp,prl,ostrack,ortrack]' 'pipeline.trained_trackers=[]' \
+#     'pipeline.clean_benchmarks=[]' trackers.lpat.weights=/w/general_model.pth \
 #     trackers.siamapn_pp.weights=/w/general++.pth trackers.prl.weights=/w/best.pth \
 #     trackers.ostrack.weights=/w/OSTrack_ep0300.pth.tar trackers.ortrack.weights=/w/ORTrack_ep0300.pth.tar
 # track.mode=auto enhances their template and search crops online (the vision4robotics integration
 # point) and reads the offline-enhanced frames for the OpenCV trackers (docs/trackers.md, "Deep trackers").
-track:
-  mode: auto
-
 pipeline:
   trained_enhancers: []
   enhancers: [tae]
-  trackers: [kcf, csrt, mosse, medianflow, mil]
+  trackers: [lpat, kcf, csrt, mosse, medianflow, mil]
 
 report:
   tables:

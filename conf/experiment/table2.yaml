@@ -2,8 +2,9 @@
 # Table 2: one tracker with each of the nine enhancers and TAE, all self-trained on the train split
 # with their published losses. For the authors' released weights instead, point each at its file,
 # e.g. `enhancers.sci.weights=/weights/SCI/medium.pt` and drop it from pipeline.trained_enhancers.
-# The paper's tracker is LPAT ("LAPT"), registered in conf/pipeline/default.yaml: `'pipeline.trackers=[lpat]'
-# trackers.lpat.weights=/w/general_model.pth` runs it with each enhancer in its crops (track.mode=auto).
+# The paper's tracker is LPAT ("LAPT"), first here: on NightSynth the one `tae train-tracker` trains by day;
+# on real data `'pipeline.trained_trackers=[]' trackers.lpat.weights=/w/general_model.pth` runs the authors'
+# release, each enhancer in its crops (track.mode=auto).
 enhancers:
   ruas: {weights: "${paths.models}/ruas/last.ckpt", options_from_checkpoint: true}
   pairlie: {weights: "${paths.models}/pairlie/last.ckpt", options_from_checkpoint: true}
@@ -18,10 +19,7 @@ enhancers:
 pipeline:
   trained_enhancers: [ruas, pairlie, sci, ldenhancer, sct, darklighter, highlightnet, hvi_cidnet, darkir]
   enhancers: [ruas, pairlie, sci, ldenhancer, sct, darklighter, highlightnet, hvi_cidnet, darkir, tae]
-  trackers: [csrt]
-
-track:
-  mode: auto
+  trackers: [lpat, csrt]
 
 report:
   tables:

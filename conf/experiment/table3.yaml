@@ -16,7 +16,7 @@ pipeline:
   models: [tae_baseline, tae_ta, tae]
   trained_enhancers: []
   enhancers: [tae_baseline, tae_ta, tae]
-  trackers: [csrt]
+  trackers: [lpat, csrt]
 
 report:
   tables:

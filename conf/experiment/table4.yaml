@@ -25,7 +25,7 @@ pipeline:
   models: [tae_lloc0_0, tae_lloc0_5, tae_lloc1_0, tae_lloc1_5, tae_lloc2_0]
   trained_enhancers: []
   enhancers: [tae_lloc0_0, tae_lloc0_5, tae_lloc1_0, tae_lloc1_5, tae_lloc2_0]
-  trackers: [csrt]
+  trackers: [lpat, csrt]
 
 report:
   tables:

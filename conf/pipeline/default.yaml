@@ -1,6 +1,7 @@
 # @package _global_
 # The embedded default study (`dvc repro`): NightSynth, TAE and Zero-DCE++ trained on CPU, four
-# enhancers and the plain tracker, three OpenCV trackers. The registries `datasets`, `models`,
+# enhancers and the plain tracker; LPAT trained on NightSynth's daylight frames (`tae train-tracker`)
+# and three OpenCV trackers, also on the daylight rendering of the test split (the `clean` row). The registries `datasets`, `models`,
 # `enhancers` and `trackers` hold the configs the DVC matrix stages select by name
 # (`tae <stage> --params params.yaml enhancer=tae` picks `enhancers.tae`). Every benchmark, enhancer
 # and tracker of conf/ is registered, so adding one to the study is one override, e.g.
@@ -53,6 +54,12 @@ datasets:
 models:
   tae: ${model}
 
+# Trained trackers load the checkpoint `tae train-tracker` writes (with real data, the authors' release:
+# trackers.lpat.weights=/w/general_model.pth and pipeline.trained_trackers=[]).
+trackers:
+  lpat:
+    weights: ${paths.models}/lpat/last.ckpt
+
 # Trained enhancers load the checkpoints the pipeline trains, with the options they were trained with.
 enhancers:
   zero_dce_pp:
@@ -71,11 +78,17 @@ pipeline:
   trained_enhancers: [zero_dce_pp]   # baselines self-trained by `tae train-enhancer` (keys of `enhancers`)
   enhancers: [gamma, clahe, zero_dce_pp, tae]   # run in front of every tracker (keys of `enhancers`)
   baseline_enhancer: none      # the plain tracker every Δ is measured against
-  trackers: [kcf, csrt, mosse] # keys of `trackers`
+  trackers: [lpat, kcf, csrt, mosse]   # keys of `trackers`
+  trained_trackers: [lpat]     # trained by `tae train-tracker` on train_benchmark (keys of `trackers`)
+  clean_benchmarks: [synth]    # benchmarks with a daylight rendering of their frames: a `clean` row per tracker
   # Derived, not to be set: the enhancers this pipeline trains (enhanced after their training
-  # stage, depending on models/<name>) and the others (enhanced with the weights they are given).
+  # stage, depending on models/<name>) and the others (enhanced with the weights they are given);
+  # likewise the trackers; the benchmarks tracked by day.
   trained_in_use: ${tae.among:${pipeline.enhancers},${pipeline.models},${pipeline.trained_enhancers}}
   untrained_in_use: ${tae.not_among:${pipeline.enhancers},${pipeline.models},${pipeline.trained_enhancers}}
+  trained_trackers_in_use: ${tae.among:${pipeline.trackers},${pipeline.trained_trackers}}
+  untrained_trackers_in_use: ${tae.not_among:${pipeline.trackers},${pipeline.trained_trackers}}
+  clean_in_use: ${tae.among:${pipeline.benchmarks},${pipeline.clean_benchmarks}}
 
 # Both cores of a laptop: sequences in two processes (results do not depend on the count).
 enhance:

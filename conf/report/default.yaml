@@ -15,7 +15,9 @@ labels:
   hvi_cidnet: HVI-CIDNet
   darkir: DarkIR
   tae: TAE
+  clean: daylight   # the `clean` row: NightSynth's daylight rendering of the test frames
 tracker_labels:
+  lpat: LPAT
   kcf: KCF
   csrt: CSRT
   mosse: MOSSE
@@ -34,6 +36,11 @@ tables:
     metrics: [auc, norm_precision]
     row_header: Method
     caption: Enhancers in front of the first tracker.
+clean_table:             # after `tables`, on the benchmarks of pipeline.clean_in_use (none: no table); null: never
+  name: clean
+  layout: tracker_pairs
+  enhancer: clean
+  caption: Each tracker on the night test frames and on NightSynth's daylight rendering of the same frames (+daylight); Δ = daylight − night, what night costs.
 figures:
   enhancer: tae          # solid boxes / "+TAE" curves in Fig. 3 and 4
   tracker: null          # per-enhancer and per-attribute plots use this tracker (null: the first)

@@ -1,12 +1,13 @@
 # `tae track`: OPE runs of ${tracker} with ${enhancer} on ${dataset}.
-mode: offline          # offline: read `tae enhance` frames | online: enhance live | auto: online where the
-                       # tracker has the crop hook, else offline (ignored for enhancer=none)
+mode: auto             # offline: read `tae enhance` frames | online: enhance live | auto: online where the
+                       # tracker has the crop hook (LPAT's crops), else offline (ignored for enhancer=none)
 enhance_at: auto       # online hook: frame | crops | search_region | auto (crops where the tracker has the hook, else frame)
 search_region:         # enhance_at=search_region: the search square around the previous box, at the training crop's scale
   crop_size: ${train.data.crop_size}
   context: ${train.data.context}
   outside: keep        # keep | region_curve (the rest of the frame through the region's global tone curve)
 split: test            # split of the prepared benchmark (all = every sequence)
+frames: low            # low: the benchmark's frames | high: NightSynth's daylight rendering (enhancer=none; label clean)
 sequences: null        # optional list of sequence names to restrict the run
 n_jobs: 1              # worker processes (one sequence each at a time)
 isolate: true          # run sequences in worker processes even with n_jobs=1 (a native crash fails one sequence)

@@ -136,6 +136,86 @@ train_enhancer:
     weight_decay: null
     grad_clip: null
     scheduler: null
+train_tracker:
+  benchmark: null
+  index: null
+  split: train
+  frames: high
+  run_name: null
+  out_dir: null
+  metrics_file: null
+  epochs: 16
+  steps: null
+  batch_size: 16
+  loss_groups: 1
+  pairs_per_epoch: 256
+  val_fraction: 0.1
+  val_repeats: 4
+  num_workers: 0
+  cache_frames: 1024
+  seed: 0
+  resume: false
+  grid_samples: 0
+  mlflow:
+    enabled: true
+    experiment: tae
+  network:
+    backbone_width: 0.25
+    head_channels: 64
+    embed_channels: 128
+  backbone:
+    weights: null
+    train_layers:
+    - layer1
+    - layer2
+    - layer3
+    - layer4
+    - layer5
+    train_epoch: 0
+  pairs:
+    exemplar_size: 127
+    search_size: 287
+    crop_size: 511
+    context_amount: 0.5
+    frame_range: 50
+    neg: 0.05
+    gray: 0.0
+    template:
+      shift: 4
+      scale: 0.05
+      blur: 0.0
+      flip: 0.0
+      color: 1.0
+    search:
+      shift: 64
+      scale: 0.18
+      blur: 0.2
+      flip: 0.0
+      color: 1.0
+  optim:
+    optimizer: sgd
+    lr: 0.005
+    momentum: 0.9
+    weight_decay: 0.0001
+    decay_biases: true
+    grad_clip: 10.0
+    scheduler: warmup_log
+    warmup_epochs: 1
+    warmup_lr:
+    - 0.005
+    - 0.01
+    log_lr:
+    - 0.01
+    - 0.0001
+    lr_scales:
+      backbone: 1.0
+  loss:
+    quirks: true
+    loc_weight: 2.0
+    cls_weight: 1.0
+    w3: 1.0
+    w4: 1.0
+    w5: 1.0
 export:
   checkpoint: models/tae/last.ckpt
   output: models/tae/tae.onnx
@@ -155,13 +235,14 @@ tracker:
   api: legacy
   seed: 0
 track:
-  mode: offline
+  mode: auto
   enhance_at: auto
   search_region:
     crop_size: 128
     context: 2.2598425196850394
     outside: keep
   split: test
+  frames: low
   sequences: null
   n_jobs: 2
   isolate: true
@@ -210,7 +291,9 @@ report:
     hvi_cidnet: HVI-CIDNet
     darkir: DarkIR
     tae: TAE
+    clean: daylight
   tracker_labels:
+    lpat: LPAT
     kcf: KCF
     csrt: CSRT
     mosse: MOSSE
@@ -233,6 +316,12 @@ report:
     - auc
     - norm_precision
     caption: Ablation of TAE (TA target-aware guidance, MC multi-curve fusion).
+  clean_table:
+    name: clean
+    layout: tracker_pairs
+    enhancer: clean
+    caption: Each tracker on the night test frames and on NightSynth's daylight rendering
+      of the same frames (+daylight); Δ = daylight − night, what night costs.
   figures:
     enhancer: tae
     tracker: null
@@ -322,6 +411,15 @@ datasets:
     root: data/raw/OTB100
     default_split: test
     sequences: null
+  got10k:
+    name: got10k
+    format: got10k
+    root: data/raw/GOT-10k
+    subsets:
+    - train
+    - val
+    sequences: null
+    check_published_counts: true
   stills:
     name: stills
     format: stills
@@ -484,8 +582,12 @@ trackers:
   lpat:
     _target_: tae.trackers.make_tracker
     name: lpat
-    weights: null
+    weights: models/lpat/last.ckpt
     device: cpu
+    options_from_checkpoint: true
+    backbone_width: null
+    head_channels: null
+    embed_channels: null
     exemplar_size: 127
     instance_size: 287
     context_amount: 0.5
@@ -725,9 +827,20 @@ pipeline:
   - tae
   baseline_enhancer: none
   trackers:
+  - lpat
   - csrt
+  trained_trackers:
+  - lpat
+  clean_benchmarks:
+  - synth
   trained_in_use:
   - tae_baseline
   - tae_ta
   - tae
   untrained_in_use: []
+  trained_trackers_in_use:
+  - lpat
+  untrained_trackers_in_use:
+  - csrt
+  clean_in_use:
+  - synth

@@ -11,6 +11,10 @@ from tae.data import Benchmark, load_index
 from tae.evaluation import Comparison, OPEResult, Protocol, compare, evaluate_folder
 
 
+CLEAN_LABEL = "clean"
+"""The enhancer folder of a tracker's results on NightSynth's daylight rendering (``track.frames=high``)."""
+
+
 @dataclass(frozen=True, order=True)
 class Cell:
     """One result folder ``results/<benchmark>/<tracker>/<enhancer>``."""

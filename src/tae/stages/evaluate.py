@@ -10,7 +10,7 @@ from omegaconf import DictConfig
 from tae.data import write_json_atomic
 from tae.evaluation import Protocol, parse_rule
 from tae.evaluation.plots import write_curve_csv
-from tae.reporting.grid import SCORES, Cell, cell_metrics, compare_grid, load_benchmarks, score_grid
+from tae.reporting.grid import CLEAN_LABEL, SCORES, Cell, cell_metrics, compare_grid, load_benchmarks, score_grid
 from tae.stages.config import stage_main
 from tae.tracking import stage_run
 
@@ -37,6 +37,10 @@ def score_pipeline(cfg: DictConfig):
     enhancers = [str(pipeline.baseline_enhancer), *[e for e in pipeline.enhancers if e != pipeline.baseline_enhancer]]
     scored = score_grid(benchmarks, cfg.paths.results, list(pipeline.trackers), enhancers, protocol_from(cfg),
                         split=ev.split, n_bootstrap=int(ev.n_bootstrap), seed=int(ev.seed))
+    by_day = {b: benchmarks[b] for b in pipeline.get("clean_in_use") or ()}
+    if by_day:  # each tracker on the daylight rendering: its Δ against the night frames is what night costs
+        scored.update(score_grid(by_day, cfg.paths.results, list(pipeline.trackers), [CLEAN_LABEL], protocol_from(cfg),
+                                 split=ev.split, n_bootstrap=int(ev.n_bootstrap), seed=int(ev.seed)))
     comparisons = compare_grid(scored, str(pipeline.baseline_enhancer))
     return benchmarks, scored, comparisons
 

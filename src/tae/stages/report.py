@@ -59,8 +59,12 @@ def run(cfg: DictConfig) -> Path:
     labels = dict(report.get("labels") or {})
     tracker_labels = dict(report.get("tracker_labels") or {})
     md_parts, tex_parts = [], []
-    for raw in report.tables:
-        spec = TableSpec.from_config(OmegaConf.to_container(raw, resolve=True))
+    specs = [OmegaConf.to_container(raw, resolve=True) for raw in report.tables]
+    by_day = list(pipeline.get("clean_in_use") or ())
+    if report.get("clean_table") and by_day:  # what night costs each tracker, where a daylight rendering exists
+        specs.append({**OmegaConf.to_container(report.clean_table, resolve=True), "benchmarks": by_day})
+    for raw in specs:
+        spec = TableSpec.from_config(raw)
         rows = build_rows(spec, list(spec.benchmarks or pipeline.benchmarks), list(pipeline.trackers), baseline,
                           labels, tracker_labels)
         missing = sorted({c.key for r in rows for c in r.cells.values() if c not in scored})

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 from collections import Counter
+from dataclasses import replace
 from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
+from tae.data import Sequence
 from tae.enhancers.offline import enhanced_sequence, read_manifest, read_seconds, time_file
 from tae.errors import ConfigError
 from tae.stages._runtime import (
@@ -21,6 +23,7 @@ from tae.stages._runtime import (
     raise_failures,
     split_sequences,
 )
+from tae.reporting.grid import CLEAN_LABEL
 from tae.stages.config import stage_main
 from tae.trackers.runner import TrackJob, TrackOutcome, run_tracking
 
@@ -30,10 +33,20 @@ EXAMPLES = (
     "tae track tracker=kcf enhancer=none  # the plain tracker on the prepared NightSynth",
     "tae track tracker=csrt enhancer=gamma  # reads the frames `tae enhance enhancer=gamma` wrote",
     "tae track tracker=csrt enhancer=tae track.mode=online track.enhance_at=crops",
+    "tae track tracker=lpat enhancer=none track.frames=high  # NightSynth by day: results/synth/lpat/clean",
     "tae track tracker=csrt enhancer=tae track.mode=online track.enhance_at=search_region track.runtime=auto",
     "tae track -m tracker=kcf,csrt,mosse enhancer=none track.n_jobs=2",
     "tae track --params params.yaml dataset=synth tracker=csrt enhancer=tae track.label=tae",
 )
+
+
+def rendered(seq: Sequence, modality: str) -> Sequence:
+    """``seq`` with its frames replaced by another rendering of them (NightSynth's daylight ``high``)."""
+    if modality not in seq.extra_frames:
+        have = ", ".join(sorted(seq.extra_frames)) or "none"
+        raise ConfigError(f"track.frames={modality}: sequence {seq.name} has no {modality!r} frames (it has: {have}); "
+                          "only NightSynth renders its scenes by day")
+    return replace(seq, frames=seq.extra_frames[modality], extra_frames={})
 
 
 def run(cfg: DictConfig) -> TrackOutcome:
@@ -43,13 +56,19 @@ def run(cfg: DictConfig) -> TrackOutcome:
         raise ConfigError(f"track.mode must be one of {', '.join(MODES)}, got {stage.mode!r}")
     benchmark = load_benchmark(cfg)
     sequences = split_sequences(benchmark, stage.split, stage.get("sequences"))
+    frames = str(stage.get("frames") or "low")
+    if frames != "low":
+        if cfg.enhancer.get("name") != "none":
+            raise ConfigError(f"track.frames={frames} tracks a benchmark's {frames!r} rendering as it is: "
+                              "set enhancer=none (enhancers act on the night frames)")
+        sequences = [rendered(seq, frames) for seq in sequences]
     make_tracker = factory(cfg.tracker)
     probe = make_tracker()  # fails fast on bad options; gives the label and hooks
     make_enhancer = factory(cfg.enhancer)
     # `none` is told from the config, as `tae enhance` tells it: only the online mode builds the
     # enhancer here (offline reads its frames from disk, and needs no torch for them).
     identity = cfg.enhancer.get("name") == "none"
-    label = enhancer_label(cfg, stage)
+    label = enhancer_label(cfg, stage) if frames == "low" else str(stage.get("label") or CLEAN_LABEL)
     if not probe.reads_frames:
         if not identity:
             raise ConfigError(f"tracker {probe.name!r} replays stored results: set enhancer=none and name the "
@@ -71,7 +90,7 @@ def run(cfg: DictConfig) -> TrackOutcome:
         runtime, onnx_cache = "torch", None
     out_dir = Path(cfg.paths.results) / benchmark.name / probe.label / label
     root = enhanced_root(cfg, benchmark, label)
-    settings = {"tracker": OmegaConf.to_container(cfg.tracker, resolve=True), "mode": mode}
+    settings = {"tracker": OmegaConf.to_container(cfg.tracker, resolve=True), "mode": mode, "frames": frames}
     region = OmegaConf.to_container(stage.search_region, resolve=True) if enhance_at == "search_region" else None
     if mode == "online":
         settings.update(enhancer_settings(cfg, stage), enhance_at=enhance_at)
