@@ -53,6 +53,7 @@ nav:
       - Training the baselines: baselines-training.md
   - Tracking and scoring:
       - Trackers: trackers.md
+      - Training trackers: tracker-training.md
       - OPE scoring: ope.md
       - Tables, plots and DVC: reports.md
   - Project:

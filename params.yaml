@@ -193,11 +193,11 @@ train_tracker:
       flip: 0.0
       color: 1.0
   optim:
-    optimizer: sgd
-    lr: 0.005
+    optimizer: adamw
+    lr: 0.001
     momentum: 0.9
     weight_decay: 0.0001
-    decay_biases: true
+    decay_biases: false
     grad_clip: 10.0
     scheduler: warmup_log
     warmup_epochs: 1

@@ -3,6 +3,9 @@ parameters and MACs of its network, printed as a Markdown table.
 
     OMP_NUM_THREADS=1 PYTHONPATH=src python benchmarks/deep_tracker_speed.py [--frames 30] [--names prl lpat]
 
+A tracker that ``tae train-tracker`` can train gets a second row at the network size ``budget=cpu``
+trains (``train_tracker.network`` of the composed config), e.g. ``lpat (budget=cpu)``.
+
 Every registered ``DeepTracker`` runs on CPU (``--threads`` intra-op threads) and, where CUDA is
 present, on ``cuda``, over ``--frames`` synthetic 1280x720 frames (a textured target drifting
 over a dark textured background, the same for every tracker). The networks and enhancers carry
@@ -44,12 +47,13 @@ def synthetic_frames(n: int, width: int = 1280, height: int = 720, seed: int = 0
     return frames, np.array([400.0, 300.0, 64.0, 40.0])
 
 
-def fresh_tracker(cls: type[DeepTracker], device: str) -> DeepTracker:
-    """``cls`` with its default options and a freshly initialised network on ``device``.
+def fresh_tracker(cls: type[DeepTracker], device: str, architecture: dict | None = None) -> DeepTracker:
+    """``cls`` with its default options (network size ``architecture``) and a freshly initialised
+    network on ``device``.
 
     Built with a placeholder network first, since some ports make their network from their
     options (``build_network`` on the instance)."""
-    tracker = cls(device=device, network=object())
+    tracker = cls(device=device, network=object(), **(architecture or {}))
     torch.manual_seed(0)
     tracker.net = tracker.build_network().to(tracker.device).eval()
     return tracker
@@ -84,6 +88,21 @@ def gmacs(tracker: DeepTracker, frames: list[np.ndarray], box: np.ndarray) -> tu
     return init.get_total_flops() / 2e9, update.get_total_flops() / 2e9
 
 
+def sizes(names: list[str]) -> list[tuple[str, str, dict]]:
+    """(tracker, row label, network options): each at its official size, and the trainable ones
+    also at the size ``budget=cpu`` trains."""
+    from tae.stages.config import compose
+    from tae.training.tracker import TRAINING_RULES
+
+    out = []
+    for name in names:
+        out.append((name, name, {}))
+        if name in TRAINING_RULES:
+            network = compose([f"tracker={name}", "budget=cpu"]).train_tracker.network
+            out.append((name, f"{name} (budget=cpu)", {k: v for k, v in network.items() if v is not None}))
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--names", nargs="*", help="trackers to measure (default: every registered deep tracker)")
@@ -105,13 +124,13 @@ def main() -> None:
         f"fps {what} ({device})" for device in devices for what in ("alone", *(f"+ {e}" for e in ENHANCERS))]
     print("| " + " | ".join(header) + " |")
     print("|" + "---|" * len(header))
-    for name in names:
+    for name, label, architecture in sizes(names):
         cls = registry[name]
         row: list[str] = []
         for device in devices:
-            tracker = fresh_tracker(cls, device)
+            tracker = fresh_tracker(cls, device, architecture)
             if not row:
-                row = [name, f"{param_count(tracker.net) / 1e6:.2f} M", *(f"{g:.3f}" for g in gmacs(tracker, frames, box))]
+                row = [label, f"{param_count(tracker.net) / 1e6:.2f} M", *(f"{g:.3f}" for g in gmacs(tracker, frames, box))]
             row.append(f"{fps(tracker, frames, box):.1f}")
             for enhancer in ENHANCERS.values():
                 tracker.set_enhancer(OnlineEnhancer(load_enhancer(enhancer), device), where="crops")

@@ -15,7 +15,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 TINY = [
     "budget=tiny",
-    "pipeline.trackers=[kcf,mosse]",
+    "pipeline.trackers=[lpat,kcf,mosse]",
     "pipeline.enhancers=[gamma,tae]",
     "pipeline.trained_enhancers=[zero_dce_pp]",
     "report.tables=[{name: table1, layout: tracker_pairs, enhancer: tae}]",
@@ -69,16 +69,20 @@ def tiny_study(tmp_path_factory):
 
 def test_dvc_repro_produces_metrics_and_reports(tiny_study):
     repo, first, _, _ = tiny_study
-    for tracker in ("kcf", "mosse"):
-        for enhancer in ("none", "gamma", "tae"):
+    for tracker in ("lpat", "kcf", "mosse"):
+        for enhancer in ("none", "gamma", "tae", "clean"):
             scores = json.loads((repo / "metrics" / "ope" / "synth" / tracker / f"{enhancer}.json").read_text())
             assert set(scores) == {"auc", "precision", "norm_precision"}
             assert all(0.0 <= v <= 1.0 for v in scores.values())
             leaf = json.loads((repo / "metrics" / "details" / "synth" / tracker / f"{enhancer}.json").read_text())["metrics"]
             if enhancer != "none":
                 assert "delta_auc_pp" in leaf and 0.0 <= leaf["p_auc"] <= 1.0
+    # LPAT trained inside the DAG on the daylight frames, TAE in its crops; every tracker by day
+    assert json.loads((repo / "metrics" / "train" / "lpat.json").read_text())["frames"] == "high"
+    assert json.loads((repo / "results" / "synth" / "lpat" / "tae" / "summary.json").read_text())["enhance_at"] == "crops"
     tables = (repo / "reports" / "tables.md").read_text()
-    assert "KCF(+TAE)" in tables and "MOSSE(+TAE)" in tables
+    assert "KCF(+TAE)" in tables and "MOSSE(+TAE)" in tables and "LPAT(+TAE)" in tables
+    assert "LPAT(+daylight)" in (repo / "reports" / "tables" / "clean.md").read_text()
     assert (repo / "reports" / "tables" / "table1.tex").read_text().startswith("% table1")
     aware = (repo / "reports" / "tables" / "table1_target_awareness.md").read_text()
     assert "| TAE |" in aware and "TAG" in aware  # metrics/train/tae.json's test-crop diagnostics
@@ -123,7 +127,7 @@ def test_mlflow_has_every_stage_and_metric(tiny_study):
     assert len(parents) == 1, "one parent run per pipeline run"
     children = [r for r in runs if r.data.tags.get("mlflow.parentRunId") == parents[0].info.run_id]
     stages = {r.data.tags.get("dvc_stage", "").split("@")[0] for r in children}
-    assert {"train", "train_enhancer", "evaluate", "report"} <= stages, stages
+    assert {"train", "train_enhancer", "train_tracker", "evaluate", "report"} <= stages, stages
     metrics = {k for r in children for k in r.data.metrics}
     for key in ("ope/synth/kcf/tae/auc", "ope/synth/mosse/none/norm_precision", "ope/synth/kcf/gamma/delta_auc_pp"):
         assert key in metrics

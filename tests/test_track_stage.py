@@ -178,3 +178,28 @@ def test_search_region_hook_runs_through_the_stage(tmp_path, bench):
     assert timing["enhance_at"] == "search_region" and all(t > 0 for t in timing["enhance_s"])
     assert timing["settings"]["search_region"] == {"crop_size": 32, "context": pytest.approx(287 / 127),
                                                    "outside": "region_curve"}
+
+
+def test_track_by_day_runs_on_the_daylight_rendering_and_writes_clean(tmp_path):
+    from toy_benchmark import build_toy_benchmark
+
+    from tae.errors import ConfigError
+
+    index = build_toy_benchmark(tmp_path / "prepared" / "toy", n_train=1, n_test=2, with_high=True)
+    argv = _argv(tmp_path, "++dataset.name=toy", "tracker=kcf", "track.frames=high")
+    outcome = track.run(compose(argv))
+    assert outcome.out_dir == tmp_path / "results" / "toy" / "kcf" / "clean" and len(outcome.ran) == 2
+    seq = load_index(index).split("test")[0]
+    timing = json.loads((outcome.out_dir / "timing" / f"{seq.name}.json").read_text())
+    assert timing["settings"]["frames"] == "high"
+    night = track.run(compose(_argv(tmp_path, "++dataset.name=toy", "tracker=kcf")))
+    assert night.out_dir.name == "none" and _texts(night.out_dir) != _texts(outcome.out_dir)
+    with pytest.raises(ConfigError, match="set enhancer=none"):
+        track.run(compose(argv + ["enhancer=gamma"]))
+
+
+def test_track_by_day_needs_a_daylight_rendering(tmp_path, bench):
+    from tae.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="sequence seq0 has no 'high' frames .* only NightSynth renders"):
+        track.run(compose(_argv(tmp_path, "tracker=kcf", "track.frames=high")))

@@ -26,7 +26,8 @@ train_enhancer:
   data:
     crop_size: ${train.data.crop_size}
 # `tae train-tracker`: LPAT from scratch (no ImageNet AlexNet-BN here), a quarter of its width, every
-# layer trained from the first epoch at the head's learning rate (docs/trackers.md: what changes and why).
+# layer trained from the first epoch at the head's learning rate, AdamW in the official schedule's shape
+# (from scratch, SGD at the official rate learns ~10x slower in the first 100 steps; docs/tracker-training.md).
 train_tracker:
   epochs: 16
   batch_size: 16
@@ -38,5 +39,8 @@ train_tracker:
   network: {backbone_width: 0.25, head_channels: 64, embed_channels: 128}
   backbone: {train_layers: [layer1, layer2, layer3, layer4, layer5], train_epoch: 0}
   optim:
+    optimizer: adamw
+    lr: 1.0e-3
+    decay_biases: false
     warmup_epochs: 1
     lr_scales: {backbone: 1.0}

@@ -21,5 +21,11 @@ train:
 train_enhancer:
   data:
     crop_size: 96   # the smallest crop SCT's AlexNet perceptual loss takes (pipelines/table2)
+train_tracker:
+  epochs: 1
+  batch_size: 2
+  pairs_per_epoch: 4
+  val_repeats: 1
+  network: {backbone_width: 0.125, head_channels: 32, embed_channels: 32}
 evaluation:
   n_bootstrap: 200

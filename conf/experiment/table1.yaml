@@ -5,7 +5,7 @@
 # On NightSynth, LPAT is the one `tae train-tracker` trains by day. The paper's five deep trackers are
 # registered (conf/pipeline/default.yaml); on real data give their checkpoints and list them:
 #   'pipeline.trackers=[lpat,siamapn_pp,prl,ostrack,ortrack]' 'pipeline.trained_trackers=[]' \
-#     'pipeline.clean_benchmarks=[]' trackers.lpat.weights=/w/general_model.pth \
+#     trackers.lpat.weights=/w/general_model.pth \
 #     trackers.siamapn_pp.weights=/w/general++.pth trackers.prl.weights=/w/best.pth \
 #     trackers.ostrack.weights=/w/OSTrack_ep0300.pth.tar trackers.ortrack.weights=/w/ORTrack_ep0300.pth.tar
 # track.mode=auto enhances their template and search crops online (the vision4robotics integration
