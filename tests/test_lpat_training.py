@@ -293,3 +293,17 @@ def test_resume_after_a_kill_gives_the_uninterrupted_weights(tmp_path, toy):
     initial = build_network("lpat", TINY).state_dict()
     assert torch.equal(resumed["backbone.layer1.0.weight"], initial["backbone.layer1.0.weight"])
     assert not torch.equal(resumed["backbone.layer3.0.weight"], initial["backbone.layer3.0.weight"])
+
+
+def test_a_checkpoint_without_training_options_is_the_official_size(tmp_path):
+    from tae.enhancers.base import CheckpointError
+    from tae.trackers import make_tracker
+    from tae.trackers.lpat import LPAT
+
+    plain = tmp_path / "general_model.pth"
+    torch.save({"state_dict": {f"module.{k}": v for k, v in build_network("lpat", {}).state_dict().items()}}, plain)
+    assert make_tracker("lpat", weights=str(plain), options_from_checkpoint=True).architecture == LPAT.architecture
+    other = tmp_path / "prl.ckpt"
+    torch.save({"hyper_parameters": {"tracker": "prl", "network": {}}, "state_dict": {}}, other)
+    with pytest.raises(CheckpointError, match="was trained for tracker 'prl', not 'lpat'"):
+        make_tracker("lpat", weights=str(other), options_from_checkpoint=True)
