@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import resource
 import tempfile
 import time
 from pathlib import Path
@@ -30,13 +29,8 @@ from tae.data import load_index, read_frame
 from tae.evaluation import Protocol
 from tae.evaluation.ope import evaluate
 from tae.stages.config import compose
-from tae.stages.train_tracker import index_path, run, settings
+from tae.stages.train_tracker import cpu_seconds, index_path, run, settings
 from tae.trackers import make_tracker
-
-
-def cpu_seconds() -> float:
-    usage = resource.getrusage(resource.RUSAGE_SELF)
-    return usage.ru_utime + usage.ru_stime
 
 
 class Snapshots(L.Callback):

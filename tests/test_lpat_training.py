@@ -231,7 +231,7 @@ def test_train_tracker_writes_a_checkpoint_the_tracker_loads_strictly(tmp_path, 
     out = tmp_path / "models" / "lpat"
     saved = json.loads((tmp_path / "metrics" / "train" / "lpat.json").read_text())
     assert saved["epochs"] == 2 and saved["pairs_seen"] == 8 and saved["frames"] == "high"
-    assert saved["network"] == TINY and result["params"] == saved["params"]
+    assert saved["network"] == TINY and result["params"] == saved["params"] and saved["cpu_seconds"] > 0
     for key in ("loss", "cls_loss", "loc_loss", "cls2_loss", "cls3_loss"):
         assert np.isfinite(saved["val"][key]), key
     run = MlflowClient(tracking_uri=uri).get_run((out / "mlflow_run_id").read_text())

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import resource
 import time
 from pathlib import Path
 from typing import Any
@@ -60,9 +61,16 @@ def load_backbone(network: Any, weights: str | None, backbone: dict[str, Any]) -
         raise ConfigError(FROZEN_FROM_SCRATCH.format(layers=", ".join(never) or "none", epochs=backbone["train_epoch"]))
 
 
+def cpu_seconds() -> float:
+    """CPU seconds of this process and its finished children (DataLoader workers)."""
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
 def run(cfg: DictConfig, callbacks: tuple = ()) -> dict[str, Any]:
     """Train ``cfg.tracker``'s network on ``train_tracker.split`` of the benchmark; write checkpoints
-    and ``train_tracker.metrics_file`` (with the training's wall-clock ``seconds``). ``callbacks``:
+    and ``train_tracker.metrics_file`` (with the training's wall-clock ``seconds`` and
+    ``cpu_seconds``, which a loaded machine inflates less). ``callbacks``:
     extra Lightning callbacks (``benchmarks/tracker_training_curve.py`` snapshots every epoch)."""
     import lightning as L
     from lightning.pytorch.utilities import rank_zero_only
@@ -97,10 +105,11 @@ def run(cfg: DictConfig, callbacks: tuple = ()) -> dict[str, Any]:
     schedule = {k: v for k, v in plain["backbone"].items() if k != "weights"}
     module = TrackerModule(network, rule, plain["optim"], schedule, int(tcfg.loss_groups), seed=int(tcfg.seed),
                            hparams={"network": arch, "train_tracker": plain, "benchmark": benchmark.name})
-    started = time.perf_counter()
+    started, cpu_started = time.perf_counter(), cpu_seconds()
     result = fit_recorded(tcfg, module, datamodule, data_name=benchmark.name, tags={"tracker": name, "variant": str(tcfg.frames)},
                           stage="train-tracker", trainer_options=trainer_options, epochs=epochs, callbacks=tuple(callbacks))
     result["seconds"] = round(time.perf_counter() - started, 1)
+    result["cpu_seconds"] = round(cpu_seconds() - cpu_started, 1)
     result["pairs_seen"] = int(result["global_step"]) * int(tcfg.batch_size)
     if rank_zero_only.rank == 0:
         write_json_atomic(tcfg.metrics_file, {"run": tcfg.run_name, "tracker": name, "frames": str(tcfg.frames),
