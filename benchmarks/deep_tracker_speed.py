@@ -11,7 +11,9 @@ present, on ``cuda``, over ``--frames`` synthetic 1280x720 frames (a textured ta
 over a dark textured background, the same for every tracker). The networks and enhancers carry
 freshly initialised weights: their speed, not their output, is measured (the crop sizes and the
 work per frame do not depend on the weights). fps = frames / summed ``init`` + ``update``
-seconds (frame 1 included, frame synthesis excluded); "+ TAE" and "+ Zero-DCE++" include the
+seconds (frame 1 included, frame synthesis excluded), also by the process's CPU seconds for the
+tracker alone on the CPU (on a machine shared with other jobs, the better estimate of what a quiet
+one gives); "+ TAE" and "+ Zero-DCE++" include the
 enhancer's time in the crop hook. MACs are counted with ``torch.utils.flop_counter.FlopCounterMode``
 (FLOPs / 2: convolutions, matmuls, attention) around ``init`` (template branch) and one ``update``
 (search branch).
@@ -64,17 +66,19 @@ def synchronise(device: torch.device) -> None:
         torch.cuda.synchronize(device)
 
 
-def fps(tracker: DeepTracker, frames: list[np.ndarray], box: np.ndarray) -> float:
-    """Frames per second of ``init`` on frame 1 and ``update`` on the rest, after one warm-up run."""
+def fps(tracker: DeepTracker, frames: list[np.ndarray], box: np.ndarray) -> tuple[float, float]:
+    """Frames per second of ``init`` on frame 1 and ``update`` on the rest, after one warm-up run:
+    by wall clock, and by this process's CPU time (what a loaded machine inflates less)."""
     for timed in (False, True):
-        total = 0.0
+        total = cpu = 0.0
         for i, frame in enumerate(frames if timed else frames[:3]):
             synchronise(tracker.device)
-            start = time.perf_counter()
+            start, cpu_start = time.perf_counter(), time.process_time()
             tracker.init(frame, box) if i == 0 else tracker.update(frame)
             synchronise(tracker.device)
             total += time.perf_counter() - start
-    return len(frames) / total
+            cpu += time.process_time() - cpu_start
+    return len(frames) / total, len(frames) / cpu
 
 
 def gmacs(tracker: DeepTracker, frames: list[np.ndarray], box: np.ndarray) -> tuple[float, float]:
@@ -120,7 +124,7 @@ def main() -> None:
     cuda = f"; cuda: {torch.cuda.get_device_name(0)}" if "cuda" in devices else ""
     print(f"{args.frames} frames 1280x720; cpu: {args.threads} thread(s){cuda}; torch {torch.__version__}; "
           "MACs by FlopCounterMode (FLOPs/2)\n")
-    header = ["tracker", "params", "GMAC init", "GMAC update"] + [
+    header = ["tracker", "params", "GMAC init", "GMAC update", "fps alone by CPU time (cpu)"] + [
         f"fps {what} ({device})" for device in devices for what in ("alone", *(f"+ {e}" for e in ENHANCERS))]
     print("| " + " | ".join(header) + " |")
     print("|" + "---|" * len(header))
@@ -129,12 +133,14 @@ def main() -> None:
         row: list[str] = []
         for device in devices:
             tracker = fresh_tracker(cls, device, architecture)
+            alone, by_cpu = fps(tracker, frames, box)
             if not row:
-                row = [label, f"{param_count(tracker.net) / 1e6:.2f} M", *(f"{g:.3f}" for g in gmacs(tracker, frames, box))]
-            row.append(f"{fps(tracker, frames, box):.1f}")
+                row = [label, f"{param_count(tracker.net) / 1e6:.2f} M", *(f"{g:.3f}" for g in gmacs(tracker, frames, box)),
+                       f"{by_cpu:.1f}"]
+            row.append(f"{alone:.1f}")
             for enhancer in ENHANCERS.values():
                 tracker.set_enhancer(OnlineEnhancer(load_enhancer(enhancer), device), where="crops")
-                row.append(f"{fps(tracker, frames, box):.1f}")
+                row.append(f"{fps(tracker, frames, box)[0]:.1f}")
             tracker.set_enhancer(None)
         print("| " + " | ".join(row) + " |", flush=True)
 
