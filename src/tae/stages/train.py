@@ -102,11 +102,12 @@ def trainer_settings(cfg: DictConfig, tcfg: DictConfig) -> tuple[dict[str, Any],
 
 def fit_recorded(
     tcfg: DictConfig, module: Any, datamodule: Any, *, data_name: str, tags: dict[str, str], stage: str,
-    trainer_options: dict[str, Any], epochs: int, callbacks: tuple = (),
+    trainer_options: dict[str, Any], epochs: int, callbacks: tuple = (), setting_names: dict[str, str] | None = None,
 ) -> dict[str, Any]:
     """``tae.training.fit`` under the pipeline's MLflow parent run (when ``tcfg.mlflow.enabled``),
     as run ``tcfg.run_name`` tagged ``tags`` (``run_tags``: benchmark, model, variant, ...) and
-    ``dvc_stage=stage``; checkpoints under ``tcfg.out_dir``."""
+    ``dvc_stage=stage``; checkpoints under ``tcfg.out_dir``; ``setting_names`` name the module's
+    hyperparameters in a refused resume (``tae.training.checkpoints.check_resume``)."""
     from tae.training import MlflowConfig, fit
 
     span = pipeline_span(tcfg.mlflow.experiment) if tcfg.mlflow.enabled else nullcontext(None)
@@ -124,6 +125,7 @@ def fit_recorded(
         return fit(
             module, datamodule, tcfg.out_dir, epochs=epochs, seed=int(tcfg.seed), resume=bool(tcfg.resume),
             trainer_options=trainer_options, mlflow=mlflow, grid_samples=int(tcfg.grid_samples), callbacks=callbacks,
+            setting_names=setting_names,
         )
 
 
@@ -153,7 +155,8 @@ def train_model(
     split_metrics = split_metrics_callback(datamodule, tcfg, cfg)
     result = fit_recorded(tcfg, module, datamodule, data_name=data_name, tags={"enhancer": enhancer.name, "variant": variant},
                           stage=stage, trainer_options=trainer_options, epochs=epochs,
-                          callbacks=(split_metrics,) if split_metrics else ())
+                          callbacks=(split_metrics,) if split_metrics else (),
+                          setting_names={"train": stage, "optim": f"{stage}.optim"})
     if split_metrics and split_metrics.metrics:
         result[split_metrics.prefix] = split_metrics.metrics
     if rank_zero_only.rank == 0:  # under ddp every rank runs this stage; under ddp_spawn only rank 0 returns

@@ -107,7 +107,8 @@ def run(cfg: DictConfig, callbacks: tuple = ()) -> dict[str, Any]:
                            hparams={"network": arch, "train_tracker": plain, "benchmark": benchmark.name})
     started, cpu_started = time.perf_counter(), cpu_seconds()
     result = fit_recorded(tcfg, module, datamodule, data_name=benchmark.name, tags={"tracker": name, "variant": str(tcfg.frames)},
-                          stage="train-tracker", trainer_options=trainer_options, epochs=epochs, callbacks=tuple(callbacks))
+                          stage="train-tracker", trainer_options=trainer_options, epochs=epochs, callbacks=tuple(callbacks),
+                          setting_names={"train": "train_tracker", "optim": "train_tracker.optim"})
     result["seconds"] = round(time.perf_counter() - started, 1)
     result["cpu_seconds"] = round(cpu_seconds() - cpu_started, 1)
     result["pairs_seen"] = int(result["global_step"]) * int(tcfg.batch_size)
