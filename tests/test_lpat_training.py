@@ -235,7 +235,7 @@ def test_train_tracker_writes_a_checkpoint_the_tracker_loads_strictly(tmp_path, 
     for key in ("loss", "cls_loss", "loc_loss", "cls2_loss", "cls3_loss"):
         assert np.isfinite(saved["val"][key]), key
     run = MlflowClient(tracking_uri=uri).get_run((out / "mlflow_run_id").read_text())
-    assert run.data.tags["tracker"] == "lpat" and run.data.params["optim/optimizer"] == "sgd"
+    assert run.data.tags["tracker"] == "lpat" and run.data.params["optim/optimizer"] == "adamw"  # budget=cpu
     assert len(MlflowClient(tracking_uri=uri).get_metric_history(run.info.run_id, "val/loss")) == 2
     tracker = make_tracker("lpat", weights=str(out / "last.ckpt"), options_from_checkpoint=True)
     assert tracker.architecture == TINY
