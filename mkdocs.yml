@@ -74,6 +74,7 @@ nav:
       - Trackers and tae track: reference/trackers.md
       - "Deep trackers: pysot family": reference/deep-trackers.md
       - "Deep trackers: OSTrack family": reference/ostrack-family.md
+      - Training trackers: reference/tracker-training.md
       - OPE scoring: reference/ope.md
       - Tables, plots and DVC: reference/reports.md
       - Bad input and faults: reference/reliability.md
@@ -105,4 +106,5 @@ nav:
       - Parity with the official code: measurements/parity.md
       - Enhancer speed: measurements/enhancer-speed.md
       - Tracker speed: measurements/tracker-speed.md
+      - "LPAT trained by day: night, enhancers, budget": measurements/tracker-training.md
       - Speed of the tooling: measurements/tooling-speed.md

@@ -92,7 +92,11 @@ def read_training_checkpoint(path: str | Path, expected: Mapping[str, tuple[int,
 
 
 RESUMED_SETTINGS = ("enhancer", "model", "optim", "benchmark", "train.batch_size", "train.seed", "train.split",
-                    "train.data", "train.paired_root")
+                    "train.data", "train.paired_root",
+                    # `tae train-tracker` (TrackerModule's hyperparameters)
+                    "tracker", "network", "backbone", "loss_groups", "train_tracker.batch_size", "train_tracker.seed",
+                    "train_tracker.split", "train_tracker.frames", "train_tracker.pairs", "train_tracker.pairs_per_epoch",
+                    "train_tracker.loss")
 """The saved hyperparameters (dotted, prefixes of leaves) a resumed run must share with its
 checkpoint: each changes what the continued run computes, and so whether it equals the run it
 continues (the epochs and steps to reach, the outputs and the logging may change)."""
