@@ -251,6 +251,7 @@ track:
   onnx_cache: models/onnx_cache
   device: cpu
   channel_order: rgb
+  diagnostics: true
   force: false
   label: null
   mlflow: true

@@ -25,7 +25,7 @@ from tae.trackers import make_tracker
 from tae.trackers.avtrack import AVTrack, AVTrackNet
 from tae.trackers.ortrack import ORTrack, ORTrackNet
 from tae.trackers.ostrack import OSTrack, OSTrackNet, centre_token_mask
-from tae.trackers.ostrack_family import box_in_crop, clip_box, hann2d, sample_target
+from tae.trackers.ostrack_family import clip_box, crop_window, hann2d, sample_target
 from tae.trackers.parity import read_box_lines, read_fixture_frames, replay_fixture
 
 torch.set_num_threads(1)
@@ -192,7 +192,7 @@ def test_the_box_in_the_crop_is_centred_up_to_the_corner_rounding(x, y, w, h, fa
     crop, resize_factor, origin = sample_target(frame, [x, y, w, h], factor, size)
     assert crop.shape == (size, size, 3) and crop.dtype == np.uint8
     assert origin[2] == int(np.ceil(np.sqrt(w * h) * factor)) and resize_factor == size / origin[2]
-    bx, by, bw, bh = box_in_crop([x, y, w, h], origin, resize_factor)
+    bx, by, bw, bh = crop_window(origin, resize_factor).to_crop([x, y, w, h])
     np.testing.assert_allclose([bw, bh], [w * resize_factor, h * resize_factor])
     for centre in (bx + bw / 2, by + bh / 2):
         assert abs(centre - size / 2) <= 0.5 * resize_factor + 1e-9

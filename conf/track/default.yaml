@@ -16,6 +16,7 @@ runtime: torch         # online enhancer's forward pass: torch | onnxruntime | a
 onnx_cache: ${paths.models}/onnx_cache  # ONNX graphs of runtime=onnxruntime|auto, one per enhancer and size
 device: cpu            # where an online enhancer runs (cpu, cuda, cuda:1)
 channel_order: rgb     # what the enhancer sees: rgb | bgr (reproduces harnesses that fed BGR)
+diagnostics: true      # enhance_at=crops: measure each enhanced crop against the ground truth (TAG, noise, O IoU, M)
 force: false           # redo finished sequences
 label: null            # enhancer folder name (default: enhancer.name)
 mlflow: true           # log fps metrics (track/<benchmark>/<tracker>/<enhancer>/...) and summary.json to MLflow

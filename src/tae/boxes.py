@@ -9,6 +9,7 @@ accepts a single box of shape ``(4,)`` and returns the matching shape.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
@@ -204,3 +205,22 @@ def search_size(box: np.ndarray, context: float) -> float:
     w, h = float(box[2]), float(box[3])
     p = (w + h) / 2.0
     return context * math.sqrt((w + p) * (h + p))
+
+
+@dataclass(frozen=True)
+class CropWindow:
+    """Where a tracker's resized square crop lies in its frame: the crop's top-left corner
+    ``(x0, y0)`` in frame pixels and ``scale`` crop pixels per frame pixel (continuous
+    coordinates: frame point ``u`` is crop point ``(u - x0) * scale``, which is what
+    ``cv2.resize`` of the frame window ``[x0, x0 + side)`` to ``side * scale`` pixels does)."""
+
+    x0: float
+    y0: float
+    scale: float
+
+    def to_crop(self, boxes: np.ndarray | list) -> np.ndarray:
+        """``boxes`` (frame pixels) in crop pixels; NaN rows stay NaN."""
+        b = as_boxes(boxes)
+        out = np.column_stack([(b[:, 0] - self.x0) * self.scale, (b[:, 1] - self.y0) * self.scale,
+                               b[:, 2] * self.scale, b[:, 3] * self.scale])
+        return _like(out, boxes)

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -46,9 +47,30 @@ class Enhancer(nn.Module):
     ``grad_clip``, ``batch_size``, ``epochs`` (or ``steps``), ``crop_size`` (and optimiser or
     method-specific keys such as ``betas``, ``eps``, ``momentum``, ``lr_decay``, ``loss_weights``)."""
 
+    recorded_maps: ClassVar[tuple[str, ...]] = ()
+    """Intermediate maps ``enhance`` can record while ``maps_recorded`` is open: ``objectness``
+    (B,1,H,W) O in [0, 1], ``mask`` (B,C,H,W) M in [0, 1] (what the tracking diagnostics read)."""
+
     def enhance(self, x: torch.Tensor) -> torch.Tensor:
         """The method itself on a padded batch; returns the enhanced image (unclamped is fine)."""
         raise NotImplementedError
+
+    @contextmanager
+    def maps_recorded(self) -> Iterator[dict[str, torch.Tensor]]:
+        """While open, each ``forward`` puts the maps its ``enhance`` records (``record_maps``),
+        cropped back to the input size, into the dict this yields (the last call's maps win)."""
+        store: dict[str, torch.Tensor] = {}
+        self.__dict__["_recorded"] = store
+        try:
+            yield store
+        finally:
+            self.__dict__.pop("_recorded", None)
+
+    def record_maps(self, maps: Mapping[str, torch.Tensor]) -> None:
+        """Called by ``enhance`` with its maps (padded size); a no-op unless ``maps_recorded`` is open."""
+        store = self.__dict__.get("_recorded")
+        if store is not None:
+            store.update(maps)
 
     def training_loss(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """The method's published objective on a batch: ``{"loss": total, "<term>": value, ...}``."""
@@ -60,6 +82,9 @@ class Enhancer(nn.Module):
         h, w = x.shape[-2:]
         padded = pad_to_multiple(x, self.pad_multiple, self.pad_mode)
         out = self.enhance(padded)[..., :h, :w]
+        store = self.__dict__.get("_recorded")
+        if store:
+            store.update({k: v[..., :h, :w] for k, v in store.items()})
         return out.clamp(0.0, 1.0)
 
     @property

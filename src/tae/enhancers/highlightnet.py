@@ -50,6 +50,7 @@ class TF(PostNormBlock):
 class HighlightNet(Enhancer):
     """HighlightNet ``enhance_net_nopool``; ``official_outputs`` gives ``(image, r, t)``."""
 
+    recorded_maps: ClassVar[tuple[str, ...]] = ("mask",)
     training_inputs: ClassVar[tuple[str, ...]] = ("low",)
     training_recipe: ClassVar[dict[str, Any]] = {
         "optimizer": "adam", "lr": 1e-4, "weight_decay": 1e-4, "grad_clip": 0.1,
@@ -96,7 +97,9 @@ class HighlightNet(Enhancer):
         return enhanced, r, t
 
     def enhance(self, x: torch.Tensor) -> torch.Tensor:
-        return self.official_outputs(x)[0]
+        enhanced, r, _ = self.official_outputs(x)
+        self.record_maps({"mask": r})  # the exponent map of ev0 = v ** alpha ** r, TAE's M
+        return enhanced
 
     def training_loss(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """``L_spa + 20 L_exp(16, 0.6) + 200 TV(r) + 50 L_exp(16, 0)(t)`` (``lowlight_train.py``; no colour term)."""

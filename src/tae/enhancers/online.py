@@ -108,15 +108,28 @@ class OnlineEnhancer:
         """Enhance one uint8 image (the whole-frame hook of a tracker)."""
         return self.enhance_images([image], input_order)[0]
 
-    def enhance_crops(self, crops: torch.Tensor, input_order: ChannelOrder = "bgr") -> torch.Tensor:
+    def enhance_crops(self, crops: torch.Tensor, input_order: ChannelOrder = "bgr",
+                      maps: dict[str, torch.Tensor] | None = None) -> torch.Tensor:
         """Enhance tracker crops: float ``(B, 3, H, W)`` in 0–255, as pysot's ``get_subwindow`` makes.
 
         Returns float 0–255 on the crops' device, *not* quantised: the SCT integration divides by
         255, enhances and multiplies by 255 inside the tracker, and the network eats the floats.
+        ``maps`` (a dict) receives the enhancer's ``recorded_maps`` of these crops (``mask`` in the
+        channel order the enhancer sees): from the same forward pass under PyTorch; where another
+        runtime ran it, from one more PyTorch pass (the output returned stays that runtime's).
         """
         source = crops.device
         x = crops.to(self.device, torch.float32) / 255.0
-        y = (self._run(x, input_order) * 255.0).to(source)
+        if maps is None or not self.enhancer.recorded_maps:
+            y = self._run(x, input_order)
+        else:
+            with self.enhancer.maps_recorded() as recorded:
+                y = self._run(x, input_order)
+                if not recorded:
+                    with torch.inference_mode():
+                        self.enhancer(x if input_order == self.channel_order else x.flip(1))
+            maps.update(recorded)
+        y = (y * 255.0).to(source)
         self._sync()  # so a caller's wall-clock timing includes the device work
         return y
 

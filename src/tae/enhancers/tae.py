@@ -76,7 +76,7 @@ from tae.models.objectness import (
     soft_label,
     valid_boxes,
 )
-from tae.models.target_awareness import noise_amplification, quantise_input, target_aware_gain
+from tae.models.target_awareness import quantise_input, region_measures
 
 TV_TARGETS = ("mask", "gamma_map", "output")
 MASK_GATINGS = ("objectness", "none")
@@ -90,6 +90,7 @@ class TAE(Enhancer):
     """Target-Aware Enhancer. ``outputs(x)`` gives every intermediate map; ``enhance`` the image."""
 
     pad_multiple = 16
+    recorded_maps = ("objectness", "mask")
     training_inputs = ("low", "box")
     training_recipe = {
         "optimizer": "adamw",
@@ -252,7 +253,9 @@ class TAE(Enhancer):
         return {k: (v[..., :h, :w] if v.ndim == 4 else v) for k, v in out.items()}
 
     def enhance(self, x: torch.Tensor) -> torch.Tensor:
-        return self._maps(x)["enhanced"]
+        out = self._maps(x)
+        self.record_maps({k: out[k] for k in self.recorded_maps if k in out})
+        return out["enhanced"]
 
     # -------------------------------------------------------------------------------- training
     def no_weight_decay(self) -> set[str]:
@@ -320,21 +323,14 @@ class TAE(Enhancer):
             return metrics
         h, w = m.shape[-2:]
         inside = box_mask(boxes[ok], h, w)
-        has_in, has_out = inside.any(), (~inside).any()
-        for name, value in (("mask", m), ("luma", luma), ("lift", lift)):
-            if has_in:
+        for name, value in (("luma", luma), ("lift", lift)):
+            if inside.any():
                 metrics[f"{name}_inside"] = value[ok][inside].mean()
-            if has_out:
+            if (~inside).any():
                 metrics[f"{name}_outside"] = value[ok][~inside].mean()
-        if has_in and has_out:
-            metrics["mask_contrast"] = metrics["mask_inside"] - metrics["mask_outside"]
-            metrics["tag"] = target_aware_gain(low[ok], out["enhanced"][ok], inside)
-            metrics["noise_amplification"] = noise_amplification(low[ok], out["enhanced"][ok], inside)
+        objectness = out["objectness"][ok] if "logits" in out else None
+        metrics.update(region_measures(low[ok], out["enhanced"][ok], inside, out["mask"][ok], objectness))
         if "logits" in out:
-            pred = out["objectness"][ok] > 0.5
-            inter = (pred & inside).flatten(1).sum(1).float()
-            union = (pred | inside).flatten(1).sum(1).float()
-            metrics["objectness_iou"] = torch.where(union > 0, inter / union.clamp(min=1), torch.ones_like(union)).mean()
             target = soft_label(boxes[ok], h, w)
             metrics["objectness_bce"] = F.binary_cross_entropy_with_logits(out["logits"][ok], target)
         return metrics

@@ -15,6 +15,12 @@ left out of the means.
 * **Background noise amplification** (``noise_amplification``): the high-pass of the luma
   (``L - box3x3(L)``, reflect-padded), its standard deviation over low-texture background pixels
   (outside the box, local input gradient energy at most the background median), output / input.
+* **Objectness IoU** (``mask_iou``): per image, the IoU of ``O > 0.5`` with the box region (1
+  where both are empty), averaged over images.
+
+``region_measures`` gives these with the mean mask M inside and outside the box: what TAE's
+validation (``TAE.validation_metrics``) and the tracking diagnostics (``tae.trackers.diagnostics``)
+both report.
 """
 
 from __future__ import annotations
@@ -91,3 +97,35 @@ def noise_amplification(x: torch.Tensor, y: torch.Tensor, inside: torch.Tensor) 
     if not ratios:
         return torch.tensor(float("nan"))
     return torch.stack(ratios).mean()
+
+
+def mask_iou(prob: torch.Tensor, inside: torch.Tensor) -> torch.Tensor:
+    """Mean over images of the IoU of ``prob > 0.5`` (B, 1, H, W) with ``inside`` (1 where both are empty)."""
+    pred = prob > 0.5
+    inter = (pred & inside).flatten(1).sum(1).float()
+    union = (pred | inside).flatten(1).sum(1).float()
+    return torch.where(union > 0, inter / union.clamp(min=1), torch.ones_like(union)).mean()
+
+
+def region_measures(x: torch.Tensor, y: torch.Tensor, inside: torch.Tensor, mask: torch.Tensor | None = None,
+                    objectness: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+    """``tag`` and ``noise_amplification`` of output ``y`` for 8-bit input ``x`` with box region
+    ``inside`` (where the images have box and background pixels); with the enhancer's mask M
+    (any channel count) ``mask_inside``/``mask_outside`` (channel-mean M over the box / background
+    pixels of all images) and ``mask_contrast``; with O ``objectness_iou`` (``mask_iou``)."""
+    out: dict[str, torch.Tensor] = {}
+    has_in, has_out = bool(inside.any()), bool((~inside).any())
+    if mask is not None:
+        m = mask.mean(dim=1, keepdim=True)
+        if has_in:
+            out["mask_inside"] = m[inside].mean()
+        if has_out:
+            out["mask_outside"] = m[~inside].mean()
+        if has_in and has_out:
+            out["mask_contrast"] = out["mask_inside"] - out["mask_outside"]
+    if has_in and has_out:
+        out["tag"] = target_aware_gain(x, y, inside)
+        out["noise_amplification"] = noise_amplification(x, y, inside)
+    if objectness is not None:
+        out["objectness_iou"] = mask_iou(objectness, inside)
+    return out

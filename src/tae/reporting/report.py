@@ -217,6 +217,29 @@ def read_target_awareness(metrics_root: Path, enhancers: Sequence[str], split: s
     return out
 
 
+def read_crop_diagnostics(results_root: Path, cell: Cell, sequences: Sequence[str] | None = None,
+                          n_bootstrap: int = 1000, seed: int = 0) -> dict[str, dict[str, Any]] | None:
+    """The in-crop diagnostics of ``cell`` (``tae.trackers.diagnostics.overall`` of the sequences its
+    ``summary.json`` has them for, restricted to ``sequences``); None where it has none."""
+    from tae.trackers.diagnostics import overall
+
+    path = Path(results_root) / cell.key / "summary.json"
+    if not path.is_file():
+        return None
+    try:
+        per_sequence = json.loads(path.read_text(encoding="utf-8")).get("diagnostics")
+    except (json.JSONDecodeError, AttributeError) as exc:
+        raise ValueError(f"{path}: not a summary.json of tae track ({exc})") from exc
+    if not per_sequence:
+        return None
+    if not isinstance(per_sequence, dict):
+        raise ValueError(f"{path}: not a summary.json of tae track ('diagnostics' is not an object)")
+    if sequences is not None:
+        keep = set(sequences)
+        per_sequence = {name: block for name, block in per_sequence.items() if name in keep}
+    return overall(per_sequence, n_bootstrap, seed) or None
+
+
 def target_awareness_table(spec: TableSpec, rows: Sequence[BuiltRow], labels: Mapping[str, str],
                            diagnostics: Mapping[str, Mapping[str, float]], fmt: str) -> str:
     """Companion table of a table's trained enhancers, one row each in table order: target-aware
@@ -232,6 +255,47 @@ def target_awareness_table(spec: TableSpec, rows: Sequence[BuiltRow], labels: Ma
                             "target-aware gain (0 for any global tone curve), noise amp. = background high-pass std "
                             "output / input, obj. IoU = O > 0.5 vs the box, w = mean fusion weight per curve, largest w "
                             "over crops and channels.")
+
+
+CROP_COLUMNS = (
+    ("tag", "TAG", "{:.3f}"),
+    ("noise_amplification", "noise amp.", "{:.2f}"),
+    ("objectness_iou", "obj. IoU", "{:.2f}"),
+    ("prior_iou", "prior IoU", "{:.2f}"),
+    ("mask_inside", "M in", "{:.2f}"),
+    ("mask_outside", "M out", "{:.2f}"),
+)
+
+
+def crop_diagnostics_table(rows: Sequence[BuiltRow], diagnostics: Mapping[Cell, Mapping[str, Any]], fmt: str,
+                           kinds: Sequence[str] = ("search", "template")) -> str:
+    """Companion table of the rows whose cell has in-crop diagnostics (``tae.trackers.diagnostics``):
+    one line per row and crop kind, each measure's mean over sequences with its 95% interval."""
+
+    def value(block: Mapping[str, Any], key: str, form: str) -> str:
+        if key not in block:
+            return "–"
+        ci = block[key].get("ci")
+        text = form.format(block[key]["mean"])
+        return f"{text} [{form.format(ci[0])}, {form.format(ci[1])}]" if ci else text
+
+    body = []
+    for row in rows:
+        for bench, cell in row.cells.items():
+            for kind in kinds:
+                block = (diagnostics.get(cell) or {}).get(kind)
+                if block:
+                    body.append([row.label, bench, kind, *(value(block, k, form) for k, _, form in CROP_COLUMNS),
+                                 str(block["crops"])])
+    if not body:
+        return ""
+    heads = ["Row", "Benchmark", "Crops", *(head for _, head, _ in CROP_COLUMNS), "n"]
+    return _companion_table(heads, body, 3, fmt, "In the crops the tracker fed its network while tracking (the "
+                            "enhancer at its crop hook), against the ground-truth box mapped into each crop: mean over "
+                            "sequences [95% bootstrap interval over sequences]; TAG = target-aware gain, noise amp. = "
+                            "background high-pass std output / input, obj. IoU = O > 0.5 vs the box, prior IoU = the "
+                            "tracker's own box (search: the previous box) vs the box, M in / out = mean mask inside / "
+                            "outside the box, n = crops.")
 
 
 def speed_rows(enhanced_root: Path, results_root: Path, benchmark: str, enhancers: Sequence[str],

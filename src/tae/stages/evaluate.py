@@ -14,8 +14,9 @@ from tae.data import write_json_atomic
 from tae.evaluation import Protocol, parse_rule
 from tae.evaluation.plots import write_curve_csv
 from tae.reporting.grid import CLEAN_LABEL, SCORES, Cell, cell_metrics, compare_grid, load_benchmarks, score_grid
-from tae.reporting.report import read_target_awareness, read_training_record
+from tae.reporting.report import read_crop_diagnostics, read_target_awareness, read_training_record
 from tae.stages.command import stage_main
+from tae.trackers.diagnostics import flat_metrics
 from tae.tracking import column_keys, pipeline_folder, save_runs_view, stage_run
 
 CURVES = ("success", "precision", "norm_precision")
@@ -56,16 +57,21 @@ def score_pipeline(cfg: DictConfig):
 def run(cfg: DictConfig) -> dict[Cell, dict]:
     """Write, per cell ``<benchmark>/<tracker>/<enhancer>``, ``${paths.metrics}/ope/<cell>.json`` (AUC,
     precision, normalized precision: what ``dvc metrics show`` lists) and ``${paths.metrics}/details/<cell>.json``
-    (every scalar, Δs with intervals and p-values, per-sequence, attribute and category scores), and
+    (every scalar, Δs with intervals and p-values, per-sequence, attribute and category scores, and
+    ``crops``: the in-crop diagnostics with intervals where the cell has them), and
     ``${paths.plots}/<benchmark>/*.csv``."""
     started = int(time.time() * 1000)
     _, scored, comparisons = score_pipeline(cfg)
     metrics_dir = Path(cfg.paths.metrics)
     leaves = cell_metrics(scored, comparisons)
+    crops = cell_diagnostics(cfg, scored)
     for cell, result in scored.items():
         detail = {"metrics": leaves[cell], **result.to_dict()}
         if cell in comparisons:
             detail["delta"] = comparisons[cell].to_dict()
+        if cell in crops:  # in the details (and MLflow), not in ope/: `dvc metrics show` keeps one short row per cell
+            detail["crops"] = crops[cell]
+            leaves[cell].update(flat_metrics(crops[cell]))
         write_json_atomic(metrics_dir / "details" / f"{cell.key}.json", detail)
         write_json_atomic(metrics_dir / "ope" / f"{cell.key}.json", {m: leaves[cell][m] for m in SCORES if m in leaves[cell]})
     plots = Path(cfg.paths.plots)
@@ -79,11 +85,21 @@ def run(cfg: DictConfig) -> dict[Cell, dict]:
     return leaves
 
 
+def cell_diagnostics(cfg: DictConfig, scored: dict[Cell, Any]) -> dict[Cell, dict[str, Any]]:
+    """The in-crop diagnostics of each cell that has them (``tae.trackers.diagnostics``), over its
+    scored sequences, with intervals from ``evaluation.n_bootstrap`` and ``evaluation.seed``."""
+    ev = cfg.evaluation
+    found = {cell: read_crop_diagnostics(Path(cfg.paths.results), cell, result.sequences, int(ev.n_bootstrap),
+                                         int(ev.seed)) for cell, result in scored.items()}
+    return {cell: block for cell, block in found.items() if block}
+
+
 def _log_cells(cfg: DictConfig, cells: Collection[Cell], leaves: dict[Cell, dict], metrics_dir: Path, started: int) -> None:
     """One MLflow run per cell (``<benchmark>/<tracker>/<enhancer>``), each spanning the scoring (which
     covers all cells at once): the cell's scores and Δs under their plain names (``auc``, ...; one
-    column of the runs table each) and its enhancer's target-aware gain (``tag``), where it was
-    trained here; then the saved view "<pipeline>: cells by AUC" of this evaluation's runs."""
+    column of the runs table each), its in-crop diagnostics (``crops/<kind>/<measure>``, where
+    tracked with them) and its enhancer's target-aware gain on the training crops (``tag``), where
+    it was trained here; then the saved view "<pipeline>: cells by AUC" of this evaluation's runs."""
     evaluation = uuid.uuid4().hex[:12]
     enhancers = sorted({cell.enhancer for cell in cells})
     records = {name: read_training_record(metrics_dir / "train", name) for name in enhancers}

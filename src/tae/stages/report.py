@@ -17,6 +17,7 @@ from tae.reporting.qualitative import qualitative_strip, tracks_for
 from tae.reporting.report import (
     TableSpec,
     build_rows,
+    crop_diagnostics_table,
     qualitative_choice,
     read_target_awareness,
     render_table,
@@ -27,7 +28,7 @@ from tae.reporting.report import (
     target_awareness_table,
 )
 from tae.stages.command import stage_main
-from tae.stages.evaluate import score_pipeline
+from tae.stages.evaluate import cell_diagnostics, score_pipeline
 from tae.tracking import stage_run
 
 CONFIG_GROUPS = ("report", "pipeline", "evaluation", "experiment")
@@ -57,6 +58,7 @@ def run(cfg: DictConfig) -> Path:
     report, pipeline = cfg.report, cfg.pipeline
     out = Path(cfg.paths.reports)
     benchmarks, scored, comparisons = score_pipeline(cfg)
+    crops = cell_diagnostics(cfg, scored)
     baseline = str(pipeline.baseline_enhancer)
     labels = dict(report.get("labels") or {})
     tracker_labels = dict(report.get("tracker_labels") or {})
@@ -89,7 +91,11 @@ def run(cfg: DictConfig) -> Path:
             write_text_atomic(out / "tables" / f"{spec.name}_target_awareness.md", aware_md)
             write_text_atomic(out / "tables" / f"{spec.name}_target_awareness.tex",
                               target_awareness_table(spec, rows, labels, diagnostics, "latex"))
-        md_parts += [md, sig_md, aware_md]
+        crops_md = crop_diagnostics_table(rows, crops, "markdown")
+        if crops_md:
+            write_text_atomic(out / "tables" / f"{spec.name}_crops.md", crops_md)
+            write_text_atomic(out / "tables" / f"{spec.name}_crops.tex", crop_diagnostics_table(rows, crops, "latex"))
+        md_parts += [md, sig_md, aware_md, crops_md]
         tex_parts.append(tex)
     env = environment.current()
     write_json_atomic(out / "environment.json", env)

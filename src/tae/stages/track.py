@@ -92,10 +92,13 @@ def run(cfg: DictConfig) -> TrackOutcome:
     root = enhanced_root(cfg, benchmark, label)
     settings = {"tracker": OmegaConf.to_container(cfg.tracker, resolve=True), "mode": mode, "frames": frames}
     region = OmegaConf.to_container(stage.search_region, resolve=True) if enhance_at == "search_region" else None
+    diagnostics = mode == "online" and enhance_at == "crops" and bool(stage.get("diagnostics", False))
     if mode == "online":
         settings.update(enhancer_settings(cfg, stage), enhance_at=enhance_at)
         if region is not None:
             settings["search_region"] = region
+        if diagnostics:  # a sequence finished without them is redone to get them
+            settings["diagnostics"] = True
     elif mode == "offline":
         settings["enhanced_with"] = read_manifest(root)
     jobs = []
@@ -107,7 +110,7 @@ def run(cfg: DictConfig) -> TrackOutcome:
         jobs.append(TrackJob(
             seq, out_dir, make_tracker, make_enhancer if mode == "online" else None, enhance_at,
             str(stage.device), stage.channel_order, offline_s, mode, region, runtime, onnx_cache, settings,
-            tune_threads=stage.get("torch_threads") is None,
+            tune_threads=stage.get("torch_threads") is None, diagnostics=diagnostics,
         ))
     meta = {"benchmark": benchmark.name, "tracker": probe.label, "enhancer": label, "mode": mode,
             "enhance_at": enhance_at if mode == "online" else None, "channel_order": stage.channel_order,
@@ -124,6 +127,10 @@ def run(cfg: DictConfig) -> TrackOutcome:
             prefix = f"track/{benchmark.name}/{probe.label}/{label}"
             run.log_metrics({f"{prefix}/fps_tracker": summary["fps_tracker"], f"{prefix}/fps_total": summary["fps_total"],
                              f"{prefix}/frames": summary["frames"], f"{prefix}/failed": len(outcome.failures)})
+            if summary.get("diagnostics"):
+                from tae.trackers.diagnostics import flat_metrics, overall
+
+                run.log_metrics(flat_metrics(overall(summary["diagnostics"], n_bootstrap=0), f"{prefix}/crops"))
             run.log_artifact(out_dir / "summary.json")
     fps = ", ".join(f"{key} {summary[key]:.1f}" for key in ("fps_tracker", "fps_total") if summary.get(key) is not None)
     print(f"tae track: {len(outcome.ran)} run, {len(outcome.skipped)} already finished, "

@@ -19,10 +19,14 @@ Enhancer hooks (``set_enhancer(online_enhancer, where=...)``):
   does the reordering, /255, enhance, ×255 in one place (``channel_order="bgr"`` reproduces
   the harnesses that skipped the reordering). ``box`` is the target's ``[x, y, w, h]`` in crop
   pixels (template: the init box; search: the previous box mapped into the crop); it is kept
-  in ``crop_box`` for enhancers and inspection.
+  in ``crop_box`` for enhancers and inspection. ``window`` (a ``tae.boxes.CropWindow``) says
+  where the crop lies in the frame; with ``crop_diagnostics`` set (``tae.trackers.diagnostics``,
+  the runner's ``track.diagnostics``) every enhanced crop is measured against the frame's
+  ground truth mapped through it (``template`` crops in ``init``, ``search`` crops in ``update``).
 
-Time spent inside the hooks during the last ``init``/``update`` is in ``enhance_seconds`` so a
-runner can report tracker-alone and tracker + enhancer speed from one run.
+Time spent inside the hooks during the last ``init``/``update`` is in ``enhance_seconds`` (and
+the diagnostics' share in ``diagnostic_seconds``) so a runner can report tracker-alone and
+tracker + enhancer speed from one run.
 """
 
 from __future__ import annotations
@@ -36,8 +40,10 @@ import numpy as np
 from tae.registry import registrar
 
 if TYPE_CHECKING:  # no torch import for trackers that never see an enhancer
+    from tae.boxes import CropWindow
     from tae.enhancers.online import OnlineEnhancer
     from tae.enhancers.search_region import SearchRegionEnhancer
+    from tae.trackers.diagnostics import CropDiagnostics, CropKind
 
 Hook = Literal["frame", "crops", "search_region"]
 
@@ -63,9 +69,13 @@ class Tracker(ABC):
         self.region_enhancer: SearchRegionEnhancer | None = None
         self.previous_box: np.ndarray | None = None
         self.enhance_seconds = 0.0
+        self.diagnostic_seconds = 0.0
         self.last_ok = True
         self.crop_box: np.ndarray | None = None
         """The target's box in the last crop passed to ``enhance_crop`` (crop pixels)."""
+        self.crop_diagnostics: CropDiagnostics | None = None
+        """Set by the runner to measure the enhanced crops (``tae.trackers.diagnostics``)."""
+        self.crop_kind: CropKind = "template"
         self.report: dict[str, Any] = {}
         """Per-sequence facts worth recording (conventions detected, ...); reset by ``begin_sequence``."""
 
@@ -106,7 +116,8 @@ class Tracker(ABC):
 
     def init(self, frame_rgb: np.ndarray, box: np.ndarray) -> np.ndarray:
         """Initialise on frame 1 with the ground-truth ``box``; returns the box recorded for frame 1."""
-        self.enhance_seconds = 0.0
+        self.enhance_seconds = self.diagnostic_seconds = 0.0
+        self.crop_kind = "template"
         self.last_ok = True
         box = np.asarray(box, dtype=np.float64).reshape(4)
         self.previous_box = box
@@ -123,23 +134,32 @@ class Tracker(ABC):
 
     def update(self, frame_rgb: np.ndarray) -> np.ndarray:
         """Track into the next frame; returns the float64 ``(4,)`` box (never missing)."""
-        self.enhance_seconds = 0.0
+        self.enhance_seconds = self.diagnostic_seconds = 0.0
+        self.crop_kind = "search"
         box, ok = self._update(self._enhanced_frame(frame_rgb))
         self.last_ok = bool(ok)
         self.previous_box = np.asarray(box, dtype=np.float64).reshape(4)
         return self.previous_box.copy()
 
-    def enhance_crop(self, crop: Any, box: np.ndarray | None = None, order: Literal["rgb", "bgr"] = "bgr") -> Any:
+    def enhance_crop(self, crop: Any, box: np.ndarray | None = None, order: Literal["rgb", "bgr"] = "bgr",
+                     window: CropWindow | None = None) -> Any:
         """The crop hook: a crop-based subclass passes each float 0–255 crop tensor here.
 
-        ``order`` is the crop's colour order; ``box`` the target's box in crop pixels, if known.
+        ``order`` is the crop's colour order; ``box`` the target's box in crop pixels, if known;
+        ``window`` where the crop lies in the frame (needed by ``crop_diagnostics``).
         """
         self.crop_box = None if box is None else np.asarray(box, dtype=np.float64).reshape(4)
         if self.crop_enhancer is None:
             return crop
+        diagnostics = self.crop_diagnostics
+        maps: dict[str, Any] | None = None if diagnostics is None else {}
         start = time.perf_counter()
-        out = self.crop_enhancer.enhance_crops(crop, input_order=order)
+        out = self.crop_enhancer.enhance_crops(crop, input_order=order, maps=maps)
         self.enhance_seconds += time.perf_counter() - start
+        if diagnostics is not None:
+            start = time.perf_counter()
+            diagnostics.measure(self.crop_kind, crop, out, maps, window, self.crop_box)
+            self.diagnostic_seconds += time.perf_counter() - start
         return out
 
     def _enhanced_frame(self, frame_rgb: np.ndarray) -> np.ndarray:

@@ -7,8 +7,9 @@ A ported tracker subclasses ``DeepTracker`` and defines
 * ``checkpoint``: a ``Checkpoint`` saying which file the port needs and where it is published
   (the message of a missing or unset ``weights`` names both);
 * ``_init`` / ``_update``: the official tracker's init/track around the network, building
-  each crop as a uint8 array and passing it through ``network_crop`` (which applies the crop
-  hook of ``tae.trackers.base``).
+  each crop as a uint8 array and passing it through ``network_crop`` with the tracker's box in
+  crop pixels and the crop's ``tae.boxes.CropWindow`` (``network_crop`` applies the crop hook of
+  ``tae.trackers.base``).
 
 ``architecture`` (a class attribute) names the network's size options with the official values;
 ``Tracker(weights=path, options_from_checkpoint=True)`` takes them from a ``tae train-tracker``
@@ -33,6 +34,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from tae.boxes import CropWindow
 from tae.nn.checkpoints import CheckpointError, load_checkpoint_file, load_state_strict, read_checkpoint
 from tae.trackers.base import TRACKERS, Hook, Tracker
 
@@ -128,11 +130,13 @@ class DeepTracker(Tracker):
     def build_network(cls) -> nn.Module:
         """The network with the official module layout and freshly initialised weights."""
 
-    def network_crop(self, patch: np.ndarray, box: np.ndarray | None = None) -> torch.Tensor:
+    def network_crop(self, patch: np.ndarray, box: np.ndarray | None = None,
+                     window: CropWindow | None = None) -> torch.Tensor:
         """uint8 ``(H, W, 3)`` crop in ``network_order`` → float ``(1, 3, H, W)`` 0–255 on the
-        device, through the crop hook (enhanced there when an enhancer sits at ``"crops"``)."""
+        device, through the crop hook (enhanced there when an enhancer sits at ``"crops"``);
+        ``box``: the tracker's box in crop pixels, ``window``: where the crop lies in the frame."""
         x = torch.from_numpy(patch.transpose(2, 0, 1)[np.newaxis].astype(np.float32)).to(self.device)
-        return self.enhance_crop(x, box, self.network_order)
+        return self.enhance_crop(x, box, self.network_order, window)
 
 
 def deep_trackers() -> dict[str, type[DeepTracker]]:

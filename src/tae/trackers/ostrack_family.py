@@ -34,6 +34,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from tae.boxes import CropWindow
 from tae.trackers.deep import DeepTracker
 from tae.trackers.parity import load_scripted_network, read_box_lines, read_fixture_frames
 
@@ -245,11 +246,9 @@ def sample_target(frame: np.ndarray, box: list[float], factor: float, output_sz:
     return crop, output_sz / crop_sz, (x1, y1, crop_sz)
 
 
-def box_in_crop(box: list[float], origin: tuple[int, int, int], resize_factor: float) -> np.ndarray:
-    """``box`` (frame pixels, ``[x, y, w, h]``) in the pixels of the resized crop made at ``origin``."""
-    x1, y1, _ = origin
-    x, y, w, h = box
-    return np.array([(x - x1) * resize_factor, (y - y1) * resize_factor, w * resize_factor, h * resize_factor])
+def crop_window(origin: tuple[int, int, int], resize_factor: float) -> CropWindow:
+    """The frame → crop mapping of the crop ``sample_target`` made at ``origin``."""
+    return CropWindow(float(origin[0]), float(origin[1]), float(resize_factor))
 
 
 def hann1d(size: int) -> torch.Tensor:
@@ -326,7 +325,8 @@ class OneStreamTracker(DeepTracker):
     def crop_input(self, frame: np.ndarray, box: list[float], factor: float, size: int) -> tuple[torch.Tensor, float]:
         """The normalised network input cropped around ``box`` (through the crop hook), its resize factor."""
         crop, resize_factor, origin = sample_target(frame, box, factor, size)
-        pixels = self.network_crop(crop, box_in_crop(box, origin, resize_factor))
+        window = crop_window(origin, resize_factor)
+        pixels = self.network_crop(crop, window.to_crop(box), window)
         return ((pixels / 255.0) - self.mean) / self.std, resize_factor
 
     def _init(self, frame_rgb: np.ndarray, box: np.ndarray) -> None:

@@ -31,6 +31,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from tae.boxes import CropWindow
 from tae.trackers.deep import DeepTracker
 from tae.trackers.parity import load_scripted_network, read_box_lines, read_fixture_frames, register_replay
 
@@ -176,14 +177,11 @@ class PysotTracker(DeepTracker):
         context = self.options["context_amount"] * np.sum(self.size)
         return np.sqrt((w + context) * (h + context))
 
-    def _box_in_crop(self, xmin: float, ymin: float, scale: float) -> np.ndarray:
-        cx, cy = self.center_pos
-        w, h = self.size
-        return np.array([(cx - w / 2 - xmin) * scale, (cy - h / 2 - ymin) * scale, w * scale, h * scale])
-
     def _crop(self, frame_rgb: np.ndarray, model_sz: int, original_sz: int) -> torch.Tensor:
         patch, xmin, ymin = get_subwindow(frame_rgb, self.center_pos, model_sz, original_sz, self.channel_average)
-        return self.network_crop(patch[:, :, ::-1], self._box_in_crop(xmin, ymin, model_sz / original_sz))
+        window = CropWindow(xmin, ymin, model_sz / original_sz)
+        (cx, cy), (w, h) = self.center_pos, self.size
+        return self.network_crop(patch[:, :, ::-1], window.to_crop([cx - w / 2, cy - h / 2, w, h]), window)
 
     @torch.inference_mode()
     def _init(self, frame_rgb: np.ndarray, box: np.ndarray) -> None:

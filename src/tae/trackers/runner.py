@@ -11,10 +11,13 @@ Per sequence, in ``out_dir`` (``results/<benchmark>/<tracker>/<enhancer>/``):
                          is computed from); absent for replayed results without times
     timing/<seq>.json    the settings, the inputs' fingerprint (frame names, sizes and
                          modification times, init box), per-frame ``tracker_s``, ``enhance_s`` and the tracker's
-                         ``ok`` flags, and its per-sequence report (conventions detected, ...)
+                         ``ok`` flags, and its per-sequence report (conventions detected, ...);
+                         with ``diagnostics``, per-frame ``diagnostic_s`` and every crop's
+                         in-crop measures (``tae.trackers.diagnostics``)
     summary.json         FPS of the tracker alone and of tracker + enhancer, per sequence and
                          overall (frames / summed seconds, frame 1 included), for every
-                         finished sequence
+                         finished sequence; with ``diagnostics``, each sequence's mean in-crop
+                         measures per crop kind (``diagnostics``)
     failures.log         tracebacks of the sequences that failed in the last run (removed by a
                          clean run; printed to stderr when it cannot be written)
     .tae.lock            held while a run writes here (``tae.jobs.output_lock``): a second run
@@ -22,7 +25,7 @@ Per sequence, in ``out_dir`` (``results/<benchmark>/<tracker>/<enhancer>/``):
 
 Timing is wall-clock around ``init``/``update`` only (frame decoding excluded, as in got10k
 and pysot). Online, the enhancer's share is measured inside the tracker's hooks; offline, it is
-the per-frame time the ``enhance`` stage recorded.
+the per-frame time the ``enhance`` stage recorded. The diagnostics' own time is in neither.
 """
 
 from __future__ import annotations
@@ -76,6 +79,8 @@ class TrackJob:
     a finished sequence made with other settings is redone, not silently kept."""
     tune_threads: bool = False
     """Each crop or frame size may run the enhancer on 1 thread where faster (``EnhancerRuntime``)."""
+    diagnostics: bool = False
+    """Measure every enhanced crop against the frame's ground truth (``enhance_at="crops"`` only)."""
 
 
 def format_box(box: np.ndarray) -> str:
@@ -126,20 +131,28 @@ def track_sequence(job: TrackJob) -> int:
 
             online = SearchRegionEnhancer(online, **(job.search_region or {}))
         tracker.set_enhancer(online, where=job.enhance_at)
+    diagnostics = None
+    if job.diagnostics and tracker.crop_enhancer is not None:
+        from tae.trackers.diagnostics import CropDiagnostics
+
+        diagnostics = tracker.crop_diagnostics = CropDiagnostics()
     if not np.isfinite(seq.gt[0]).all():
         raise DataFormatError(seq.frames[0], f"sequence {seq.name!r}: no ground-truth box in frame 1, cannot "
                               "initialise (OPE)")
     n = len(seq)
     tracker.begin_sequence(seq.name, n, tuple(seq.frame_size) if seq.frame_size else None)
     boxes = np.empty((n, 4))
-    tracker_s, enhance_s, ok = np.empty(n), np.zeros(n), np.ones(n, dtype=bool)
+    tracker_s, enhance_s, diagnostic_s, ok = np.empty(n), np.zeros(n), np.zeros(n), np.ones(n, dtype=bool)
     for i in range(n):
         frame = seq.frame(i) if tracker.reads_frames else None
+        if diagnostics is not None:
+            diagnostics.begin_frame(i, seq.gt[i])
         tic = time.perf_counter()
         boxes[i] = tracker.init(frame, seq.gt[0]) if i == 0 else tracker.update(frame)
         elapsed = time.perf_counter() - tic
-        tracker_s[i] = elapsed - tracker.enhance_seconds
+        tracker_s[i] = elapsed - tracker.enhance_seconds - tracker.diagnostic_seconds
         enhance_s[i] = tracker.enhance_seconds
+        diagnostic_s[i] = tracker.diagnostic_seconds
         ok[i] = tracker.last_ok
     recorded = tracker.recorded_times()
     if recorded is not None:
@@ -149,7 +162,7 @@ def track_sequence(job: TrackJob) -> int:
     if job.offline_enhance_s is not None:
         enhance_s = np.asarray(job.offline_enhance_s, dtype=np.float64)
     out = job.out_dir
-    write_json_atomic(timing_file(out, seq.name), {
+    timing: dict[str, Any] = {
         "settings": job.settings,
         "inputs": inputs,
         "mode": job.mode,
@@ -158,7 +171,10 @@ def track_sequence(job: TrackJob) -> int:
         "enhance_s": [float(t) for t in enhance_s],
         "ok": [bool(v) for v in ok],
         "report": tracker.report,
-    })
+    }
+    if diagnostics is not None:
+        timing.update(diagnostic_s=[float(t) for t in diagnostic_s], diagnostics=diagnostics.to_dict())
+    write_json_atomic(timing_file(out, seq.name), timing)
     total = tracker_s + enhance_s
     time_path = out / f"{seq.name}_time.txt"
     if np.isfinite(total).all():
@@ -180,6 +196,7 @@ def summarise(out_dir: Path, jobs: list[TrackJob], meta: dict[str, Any]) -> dict
     frames = 0
     tracker_total = enhance_total = 0.0
     reports: dict[str, Any] = {}
+    diagnostics: dict[str, Any] = {}
     for job in jobs:
         seq = job.sequence
         if not is_finished(out_dir, seq, job.settings):
@@ -197,6 +214,10 @@ def summarise(out_dir: Path, jobs: list[TrackJob], meta: dict[str, Any]) -> dict
         }
         if timing["report"]:
             reports[seq.name] = timing["report"]
+        if "diagnostics" in timing:
+            from tae.trackers.diagnostics import sequence_means
+
+            diagnostics[seq.name] = sequence_means(timing["diagnostics"])
         frames += len(t)
         tracker_total += float(t.sum())
         enhance_total += float(e.sum())
@@ -210,6 +231,8 @@ def summarise(out_dir: Path, jobs: list[TrackJob], meta: dict[str, Any]) -> dict
         "per_sequence": per_sequence,
         "reports": reports,
     }
+    if diagnostics:
+        summary["diagnostics"] = diagnostics
     write_json_atomic(out_dir / "summary.json", summary)
     return summary
 
