@@ -11,6 +11,7 @@
 # track.mode=auto enhances their template and search crops online (the vision4robotics integration
 # point) and reads the offline-enhanced frames for the OpenCV trackers (docs/reference/deep-trackers.md).
 pipeline:
+  models: [tae]
   trained_enhancers: []
   enhancers: [tae]
   trackers: [lpat, kcf, csrt, mosse, medianflow, mil]

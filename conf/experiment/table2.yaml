@@ -17,6 +17,7 @@ enhancers:
   darkir: {weights: "${paths.models}/darkir/last.ckpt", options_from_checkpoint: true}
 
 pipeline:
+  models: [tae]
   trained_enhancers: [ruas, pairlie, sci, ldenhancer, sct, darklighter, highlightnet, hvi_cidnet, darkir]
   enhancers: [ruas, pairlie, sci, ldenhancer, sct, darklighter, highlightnet, hvi_cidnet, darkir, tae]
   trackers: [lpat, csrt]

@@ -1,15 +1,13 @@
 # @package _global_
-# Table 3: the ablation Baseline / +TA / +TA+MC, each trained from config alone and run in front of one tracker.
+# Table 3: the ablation Baseline / +TA / +TA+MC, each trained from config alone and run in front of one tracker
+# (the Baseline, `tae_baseline`, is defined in conf/pipeline/default.yaml: the embedded Table 2's HighlightNet).
 defaults:
-  - /enhancer@models.tae_baseline: tae
   - /enhancer@models.tae_ta: tae
   - _self_
 
 models:
-  tae_baseline: {target_aware: false, multi_curve: false}
   tae_ta: {target_aware: true, multi_curve: false}
 enhancers:
-  tae_baseline: {_target_: tae.enhancers.load_enhancer, name: tae, weights: "${paths.models}/tae_baseline/last.ckpt", options_from_checkpoint: true}
   tae_ta: {_target_: tae.enhancers.load_enhancer, name: tae, weights: "${paths.models}/tae_ta/last.ckpt", options_from_checkpoint: true}
 
 pipeline:

@@ -44,15 +44,19 @@ defaults:
   - /tracker@trackers.ostrack: ostrack
   - /tracker@trackers.ortrack: ortrack
   - /tracker@trackers.avtrack: avtrack
+  - /enhancer@models.tae_baseline: tae
   - _self_
 
 datasets:
   synth:
     root: ${paths.prepared}/synth/frames   # inside the prepare stage's output, so DVC tracks it
 
-# TAE as `tae train` trains it: `model` (so `dvc exp run -S model.target_aware=false` retrains it).
+# TAE as `tae train` trains it: `model` (so `dvc exp run -S model.target_aware=false` retrains it), and
+# its Baseline (Table 3's first row: HighlightNet itself, its loss included, trained as TAE is), which is
+# the HighlightNet row of the embedded Table 2.
 models:
   tae: ${model}
+  tae_baseline: {target_aware: false, multi_curve: false}
 
 # Trained trackers load the checkpoint `tae train-tracker` writes (with real data, the authors' release:
 # trackers.lpat.weights=/w/general_model.pth and pipeline.trained_trackers=[]).
@@ -70,13 +74,14 @@ enhancers:
     name: tae
     weights: ${paths.models}/tae/last.ckpt
     options_from_checkpoint: true
+  tae_baseline: {_target_: tae.enhancers.load_enhancer, name: tae, weights: "${paths.models}/tae_baseline/last.ckpt", options_from_checkpoint: true}
 
 pipeline:
   benchmarks: [synth]          # prepared, enhanced, tracked and scored
   train_benchmark: synth       # the train split TAE and the baselines learn from
-  models: [tae]                # TAE variants trained by `tae train` (keys of `models`)
+  models: [tae_baseline, tae]  # TAE variants trained by `tae train` (keys of `models`)
   trained_enhancers: [zero_dce_pp]   # baselines self-trained by `tae train-enhancer` (keys of `enhancers`)
-  enhancers: [gamma, clahe, zero_dce_pp, tae]   # run in front of every tracker (keys of `enhancers`)
+  enhancers: [gamma, clahe, zero_dce_pp, tae_baseline, tae]   # run in front of every tracker (keys of `enhancers`)
   baseline_enhancer: none      # the plain tracker every Δ is measured against
   trackers: [lpat, kcf, csrt, mosse]   # keys of `trackers`
   trained_trackers: [lpat]     # trained by `tae train-tracker` on train_benchmark (keys of `trackers`)

@@ -15,6 +15,7 @@ labels:
   hvi_cidnet: HVI-CIDNet
   darkir: DarkIR
   tae: TAE
+  tae_baseline: HighlightNet   # TAE's Baseline, trained as TAE is (Table 3 labels it Baseline)
   clean: daylight   # the `clean` row: NightSynth's daylight rendering of the test frames
 tracker_labels:
   lpat: LPAT
@@ -32,10 +33,10 @@ tables:
     caption: Trackers with and without TAE (AUC, precision, normalized precision; Δ in points).
   - name: table2
     layout: enhancer_rows
-    enhancers: [gamma, clahe, zero_dce_pp, tae]
+    enhancers: [gamma, clahe, zero_dce_pp, tae_baseline, tae]
     metrics: [auc, norm_precision]
     row_header: Method
-    caption: Enhancers in front of the first tracker.
+    caption: Enhancers in front of the first tracker (LPAT, in its crops; HighlightNet = TAE's Baseline, trained as TAE is).
 clean_table:             # after `tables`, on the benchmarks of pipeline.clean_in_use (none: no table); null: never
   name: clean
   layout: tracker_pairs

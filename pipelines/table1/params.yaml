@@ -292,6 +292,7 @@ report:
     hvi_cidnet: HVI-CIDNet
     darkir: DarkIR
     tae: TAE
+    tae_baseline: HighlightNet
     clean: daylight
   tracker_labels:
     lpat: LPAT
@@ -525,6 +526,11 @@ enhancers:
     name: tae
     weights: models/tae/last.ckpt
     options_from_checkpoint: true
+  tae_baseline:
+    _target_: tae.enhancers.load_enhancer
+    name: tae
+    weights: models/tae_baseline/last.ckpt
+    options_from_checkpoint: true
 trackers:
   kcf:
     _target_: tae.trackers.make_tracker
@@ -638,6 +644,58 @@ trackers:
     search_factor: 4.0
     template_factor: 2.0
 models:
+  tae_baseline:
+    _target_: tae.enhancers.load_enhancer
+    name: tae
+    weights: null
+    backbone: highlightnet
+    target_aware: false
+    multi_curve: false
+    seed: 0
+    features_init: kaiming
+    enc_channels:
+    - 16
+    - 32
+    - 48
+    - 64
+    - 64
+    decoder_channels: 32
+    feat_channels: 16
+    mask_hidden: 8
+    mask_stride: 2
+    mask_floor: 0.0
+    feature_scale: 1
+    objectness_pool: 4
+    objectness_width: 32
+    objectness_dilations:
+    - 1
+    - 2
+    - 4
+    objectness_norm: true
+    objectness_rgb: true
+    alpha_range:
+    - 0.2
+    - 0.3
+    alpha_init: 0.25
+    gamma_eps: 0.001
+    log_k: 10.0
+    sig_k: 10.0
+    sig_center: 0.5
+    gpp_input: 64
+    gpp_bias_init: null
+    gpp_temperature: 1.0
+    gpp_max_weight: 0.9
+    lambda_loc: 1.0
+    lambda_exp: 1.0
+    lambda_col: 0.2
+    lambda_tv: 0.1
+    lambda_spa: 0.0
+    exp_patch: 16
+    exp_level: 0.6
+    tv_on: mask
+    mask_gating: objectness
+    fusion: mask_weighted
+    objectness_prior: 0.01
   tae:
     _target_: tae.enhancers.load_enhancer
     name: tae

@@ -292,6 +292,7 @@ report:
     hvi_cidnet: HVI-CIDNet
     darkir: DarkIR
     tae: TAE
+    tae_baseline: HighlightNet
     clean: daylight
   tracker_labels:
     lpat: LPAT
@@ -657,13 +658,13 @@ trackers:
     search_factor: 4.0
     template_factor: 2.0
 models:
-  tae:
+  tae_baseline:
     _target_: tae.enhancers.load_enhancer
     name: tae
     weights: null
     backbone: highlightnet
-    target_aware: true
-    multi_curve: true
+    target_aware: false
+    multi_curve: false
     seed: 0
     features_init: kaiming
     enc_channels:
@@ -709,13 +710,13 @@ models:
     mask_gating: objectness
     fusion: mask_weighted
     objectness_prior: 0.01
-  tae_baseline:
+  tae:
     _target_: tae.enhancers.load_enhancer
     name: tae
     weights: null
     backbone: highlightnet
-    target_aware: false
-    multi_curve: false
+    target_aware: true
+    multi_curve: true
     seed: 0
     features_init: kaiming
     enc_channels:
