@@ -75,6 +75,7 @@ nav:
       - "Deep trackers: pysot family": reference/deep-trackers.md
       - "Deep trackers: OSTrack family": reference/ostrack-family.md
       - Training trackers: reference/tracker-training.md
+      - In-crop diagnostics: reference/diagnostics.md
       - OPE scoring: reference/ope.md
       - Tables, plots and DVC: reference/reports.md
       - Bad input and faults: reference/reliability.md

@@ -87,6 +87,12 @@ def test_dvc_repro_produces_metrics_and_reports(tiny_study):
     assert (repo / "reports" / "tables" / "table1.tex").read_text().startswith("% table1")
     aware = (repo / "reports" / "tables" / "table1_target_awareness.md").read_text()
     assert "| TAE |" in aware and "TAG" in aware  # metrics/train/tae.json's test-crop diagnostics
+    # TAE measured in LPAT's crops while tracking (track.diagnostics), not where it runs offline
+    crops = json.loads((repo / "metrics" / "details" / "synth" / "lpat" / "tae.json").read_text())["crops"]
+    assert crops["search"]["crops"] > 0 and "mean" in crops["search"]["tag"] and len(crops["search"]["tag"]["ci"]) == 2
+    assert "crops" not in json.loads((repo / "metrics" / "details" / "synth" / "kcf" / "tae.json").read_text())
+    in_crops = (repo / "reports" / "tables" / "table1_crops.md").read_text()
+    assert "| LPAT(+TAE) | synth | search |" in in_crops and "KCF" not in in_crops
     for figure in ("trackers/success.png", "trackers/precision.png", "enhancers/success.png", "qualitative.png"):
         assert (repo / "reports" / "figures" / "synth" / figure).stat().st_size > 1000
     assert "NOT the paper" in (repo / "reports" / "results.md").read_text()
