@@ -24,9 +24,10 @@ LAYERS = (
     ("enhancers",),
     ("models", "losses"),
     ("nn",),
-    ("jobs",),
+    ("jobs", "cluster"),
     ("data",),
     ("boxes", "errors", "atomic", "registry", "tracking"),
+    ("environment",),
 )
 RANK = {unit: depth for depth, units in enumerate(LAYERS) for unit in units}
 

@@ -31,7 +31,7 @@ from tae.cluster import (
     stage_name,
 )
 from tae.errors import ConfigError, UserError
-from tae.stages.config import stage_main
+from tae.stages.command import stage_main
 
 CONFIG_GROUPS = ("cluster",)
 EXAMPLES = (

@@ -119,6 +119,6 @@ def run(cfg: DictConfig, callbacks: tuple = ()) -> dict[str, Any]:
 
 
 def main(argv: list[str]) -> int:
-    from tae.stages.config import stage_main
+    from tae.stages.command import stage_main
 
     return stage_main(run, argv, "train-tracker")
