@@ -17,9 +17,10 @@ from tae.boxes import CropWindow
 from tae.enhancers import Enhancer, load_enhancer
 from tae.enhancers.online import OnlineEnhancer
 from tae.reporting.grid import Cell
-from tae.reporting.report import BuiltRow, crop_diagnostics_table, read_crop_diagnostics
+from tae.reporting.crops import flat_metrics, overall, read_crop_diagnostics
+from tae.reporting.report import BuiltRow, crop_diagnostics_table
 from tae.trackers import make_tracker
-from tae.trackers.diagnostics import MEASURES, CropDiagnostics, crop_measures, flat_metrics, overall, sequence_means
+from tae.trackers.diagnostics import MEASURES, crop_measures, sequence_means
 from tae.trackers.ostrack_family import crop_window, sample_target
 from tae.trackers.pysot_common import get_subwindow
 from tae.trackers.runner import TrackJob, run_tracking

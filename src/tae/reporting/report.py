@@ -217,29 +217,6 @@ def read_target_awareness(metrics_root: Path, enhancers: Sequence[str], split: s
     return out
 
 
-def read_crop_diagnostics(results_root: Path, cell: Cell, sequences: Sequence[str] | None = None,
-                          n_bootstrap: int = 1000, seed: int = 0) -> dict[str, dict[str, Any]] | None:
-    """The in-crop diagnostics of ``cell`` (``tae.trackers.diagnostics.overall`` of the sequences its
-    ``summary.json`` has them for, restricted to ``sequences``); None where it has none."""
-    from tae.trackers.diagnostics import overall
-
-    path = Path(results_root) / cell.key / "summary.json"
-    if not path.is_file():
-        return None
-    try:
-        per_sequence = json.loads(path.read_text(encoding="utf-8")).get("diagnostics")
-    except (json.JSONDecodeError, AttributeError) as exc:
-        raise ValueError(f"{path}: not a summary.json of tae track ({exc})") from exc
-    if not per_sequence:
-        return None
-    if not isinstance(per_sequence, dict):
-        raise ValueError(f"{path}: not a summary.json of tae track ('diagnostics' is not an object)")
-    if sequences is not None:
-        keep = set(sequences)
-        per_sequence = {name: block for name, block in per_sequence.items() if name in keep}
-    return overall(per_sequence, n_bootstrap, seed) or None
-
-
 def target_awareness_table(spec: TableSpec, rows: Sequence[BuiltRow], labels: Mapping[str, str],
                            diagnostics: Mapping[str, Mapping[str, float]], fmt: str) -> str:
     """Companion table of a table's trained enhancers, one row each in table order: target-aware

@@ -14,9 +14,9 @@ from tae.data import write_json_atomic
 from tae.evaluation import Protocol, parse_rule
 from tae.evaluation.plots import write_curve_csv
 from tae.reporting.grid import CLEAN_LABEL, SCORES, Cell, cell_metrics, compare_grid, load_benchmarks, score_grid
-from tae.reporting.report import read_crop_diagnostics, read_target_awareness, read_training_record
+from tae.reporting.crops import flat_metrics, read_crop_diagnostics
+from tae.reporting.report import read_target_awareness, read_training_record
 from tae.stages.command import stage_main
-from tae.trackers.diagnostics import flat_metrics
 from tae.tracking import column_keys, pipeline_folder, save_runs_view, stage_run
 
 CURVES = ("success", "precision", "norm_precision")

@@ -128,7 +128,7 @@ def run(cfg: DictConfig) -> TrackOutcome:
             run.log_metrics({f"{prefix}/fps_tracker": summary["fps_tracker"], f"{prefix}/fps_total": summary["fps_total"],
                              f"{prefix}/frames": summary["frames"], f"{prefix}/failed": len(outcome.failures)})
             if summary.get("diagnostics"):
-                from tae.trackers.diagnostics import flat_metrics, overall
+                from tae.reporting.crops import flat_metrics, overall
 
                 run.log_metrics(flat_metrics(overall(summary["diagnostics"], n_bootstrap=0), f"{prefix}/crops"))
             run.log_artifact(out_dir / "summary.json")

@@ -16,8 +16,7 @@ ground-truth box of that frame mapped into the crop (``tae.boxes.CropWindow``):
 Crops without the target (no ground-truth box in the frame, or a box that misses the crop
 after the tracker lost it) give NaN. The runner (``tae.trackers.runner``) records each
 sequence's per-crop values in its timing file and ``sequence_means`` in ``summary.json``;
-``overall`` gives the study figures (mean over sequences, each sequence weighing equally as in
-OPE, with a percentile-bootstrap interval over sequences).
+``tae.reporting.crops`` makes the study figures of them.
 """
 
 from __future__ import annotations
@@ -30,7 +29,6 @@ import numpy as np
 import torch
 
 from tae.boxes import CropWindow
-from tae.evaluation.statistics import bootstrap_intervals
 from tae.models.objectness import box_mask
 from tae.models.target_awareness import mask_iou, region_measures
 
@@ -107,32 +105,3 @@ def sequence_means(record: Mapping[str, Mapping[str, list[Any]]]) -> dict[str, d
             block[name] = float(np.mean(finite)) if finite else None
         out[kind] = block
     return out
-
-
-def overall(per_sequence: Mapping[str, Mapping[str, Mapping[str, Any]]], n_bootstrap: int = 1000,
-            seed: int = 0) -> dict[str, dict[str, Any]]:
-    """Per kind and measure over ``per_sequence`` (``sequence_means`` by sequence name): ``mean`` of
-    the sequences that have it, ``ci`` its 95% percentile-bootstrap interval over those sequences
-    (None with ``n_bootstrap=0``), ``sequences`` how many; plus ``crops`` in all."""
-    out: dict[str, dict[str, Any]] = {}
-    names = sorted(per_sequence)
-    for kind in KINDS:
-        blocks = [per_sequence[n][kind] for n in names if kind in per_sequence[n]]
-        if not blocks or not sum(int(b.get("crops") or 0) for b in blocks):
-            continue
-        result: dict[str, Any] = {"crops": sum(int(b.get("crops") or 0) for b in blocks)}
-        for name in MEASURES:
-            values = np.array([b[name] for b in blocks if b.get(name) is not None], dtype=np.float64)
-            if not len(values):
-                continue
-            ci = bootstrap_intervals({name: values}, {}, n_bootstrap, seed)[name] if n_bootstrap > 0 else None
-            result[name] = {"mean": float(values.mean()), "ci": None if ci is None else [ci[0], ci[1]],
-                            "sequences": int(len(values))}
-        out[kind] = result
-    return out
-
-
-def flat_metrics(summary: Mapping[str, Mapping[str, Any]], prefix: str = "crops") -> dict[str, float]:
-    """``overall``'s means as ``<prefix>/<kind>/<measure>`` (the MLflow and ``metrics.json`` names)."""
-    return {f"{prefix}/{kind}/{name}": float(block[name]["mean"])
-            for kind, block in summary.items() for name in MEASURES if name in block}
