@@ -14,7 +14,7 @@ Run (after the embedded pipeline's ``prepare``, ``train`` and ``train_tracker`` 
 ``dvc repro train train_tracker``):
 ``OMP_NUM_THREADS=1 PYTHONPATH=src python benchmarks/crop_diagnostics_overhead.py
 [--index data/prepared/synth/index.json] [--tracker-weights models/lpat/last.ckpt]
-[--enhancer tae --enhancer-weights models/tae/last.ckpt] [--max-sequences 4] [--repeats 3]``.
+[--enhancer tae --enhancer-weights models/tae/last.ckpt] [--max-sequences 4] [--repeats 3] [--every 1]``.
 """
 
 from __future__ import annotations
@@ -49,6 +49,7 @@ def main() -> None:
     parser.add_argument("--max-sequences", type=int, default=4)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--every", type=int, default=1, help="track.diagnostics_every: search crops of every k-th frame")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     bench = load_index(args.index)
@@ -60,7 +61,7 @@ def main() -> None:
 
     print(f"LPAT ({args.tracker_weights}) + {args.enhancer} ({args.enhancer_weights}) in its crops; "
           f"{len(names)} sequences of {bench.name}/{args.split}, {sum(len(bench[n]) for n in names)} frames; "
-          f"{args.threads} thread(s), torch {torch.__version__}; {load()}")
+          f"search crops measured every {args.every} frame(s); {args.threads} thread(s), torch {torch.__version__}; {load()}")
     ratios, walls, shares, measured = [], [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         for repeat in range(args.repeats):
@@ -69,7 +70,7 @@ def main() -> None:
                 out = Path(tmp) / f"diagnostics_{diagnostics}"
                 for name in names:
                     job = TrackJob(bench[name], out, tracker, lambda: enhancer, "crops", mode="online",
-                                   diagnostics=diagnostics)
+                                   diagnostics=int(diagnostics) * args.every)
                     start = time.perf_counter()
                     track_sequence(job)
                     wall[diagnostics] += time.perf_counter() - start

@@ -165,7 +165,7 @@ def tiny_lpat(tmp_path_factory):
     return bench, net
 
 
-def _track(bench, net, out: Path, diagnostics: bool, enhancer: Enhancer) -> None:
+def _track(bench, net, out: Path, diagnostics: int, enhancer: Enhancer) -> None:
     jobs = [TrackJob(bench[name], out, lambda: make_tracker("lpat", network=net), lambda: enhancer, "crops",
                      mode="online", diagnostics=diagnostics) for name in bench.splits["test"]]
     outcome = run_tracking(jobs, out, {"tracker": "lpat"}, n_jobs=1, isolate=False)
@@ -175,8 +175,9 @@ def _track(bench, net, out: Path, diagnostics: bool, enhancer: Enhancer) -> None
 def test_diagnostics_measure_every_crop_and_change_no_box(tiny_lpat, tmp_path):
     bench, net = tiny_lpat
     enhancer = _Lift()
-    _track(bench, net, tmp_path / "off", False, enhancer)
-    _track(bench, net, tmp_path / "on", True, enhancer)
+    _track(bench, net, tmp_path / "off", 0, enhancer)
+    _track(bench, net, tmp_path / "on", 1, enhancer)
+    _track(bench, net, tmp_path / "every2", 2, enhancer)
     for name in bench.splits["test"]:
         assert (tmp_path / "on" / f"{name}.txt").read_text() == (tmp_path / "off" / f"{name}.txt").read_text()
         assert "diagnostics" not in json.loads((tmp_path / "off" / "timing" / f"{name}.json").read_text())
@@ -191,6 +192,9 @@ def test_diagnostics_measure_every_crop_and_change_no_box(tiny_lpat, tmp_path):
         # untrained network may lose it later: those crops measure nothing)
         inside = record["search"]["mask_inside"]
         assert inside[0] is not None and all(0.0 <= v <= 1.0 for v in inside if v is not None)
+        strided = json.loads((tmp_path / "every2" / "timing" / f"{name}.json").read_text())["diagnostics"]
+        assert strided["template"]["frame"] == [0] and strided["search"]["frame"] == [2, 4]
+        assert strided["search"]["tag"] == [record["search"]["tag"][i] for i in (1, 3)]
     assert "diagnostics" not in json.loads((tmp_path / "off" / "summary.json").read_text())
     summary = json.loads((tmp_path / "on" / "summary.json").read_text())
     assert set(summary["diagnostics"]) == set(bench.splits["test"])
@@ -201,8 +205,8 @@ def test_diagnostics_of_tae_in_lpat_crops_are_deterministic(tiny_lpat, tmp_path)
     bench, net = tiny_lpat
     torch.manual_seed(1)
     tae = load_enhancer("tae").eval()
-    _track(bench, net, tmp_path / "a", True, tae)
-    _track(bench, net, tmp_path / "b", True, tae)
+    _track(bench, net, tmp_path / "a", 1, tae)
+    _track(bench, net, tmp_path / "b", 1, tae)
     a, b = (json.loads((tmp_path / r / "summary.json").read_text())["diagnostics"] for r in ("a", "b"))
     assert a == b
     block = a["seq0"]["search"]

@@ -17,6 +17,7 @@ onnx_cache: ${paths.models}/onnx_cache  # ONNX graphs of runtime=onnxruntime|aut
 device: cpu            # where an online enhancer runs (cpu, cuda, cuda:1)
 channel_order: rgb     # what the enhancer sees: rgb | bgr (reproduces harnesses that fed BGR)
 diagnostics: true      # enhance_at=crops: measure each enhanced crop against the ground truth (TAG, noise, O IoU, M)
+diagnostics_every: 1   # ... the template and the search crop of every k-th frame (k > 1: less cost, fewer crops)
 force: false           # redo finished sequences
 label: null            # enhancer folder name (default: enhancer.name)
 mlflow: true           # log fps metrics (track/<benchmark>/<tracker>/<enhancer>/...) and summary.json to MLflow

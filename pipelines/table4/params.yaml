@@ -252,6 +252,7 @@ track:
   device: cpu
   channel_order: rgb
   diagnostics: true
+  diagnostics_every: 1
   force: false
   label: null
   mlflow: true

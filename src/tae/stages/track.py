@@ -92,13 +92,17 @@ def run(cfg: DictConfig) -> TrackOutcome:
     root = enhanced_root(cfg, benchmark, label)
     settings = {"tracker": OmegaConf.to_container(cfg.tracker, resolve=True), "mode": mode, "frames": frames}
     region = OmegaConf.to_container(stage.search_region, resolve=True) if enhance_at == "search_region" else None
-    diagnostics = mode == "online" and enhance_at == "crops" and bool(stage.get("diagnostics", False))
+    diagnostics = 0
+    if mode == "online" and enhance_at == "crops" and stage.get("diagnostics", False):
+        diagnostics = int(stage.get("diagnostics_every") or 1)
+        if diagnostics < 1:
+            raise ConfigError(f"track.diagnostics_every must be >= 1, got {stage.diagnostics_every!r}")
     if mode == "online":
         settings.update(enhancer_settings(cfg, stage), enhance_at=enhance_at)
         if region is not None:
             settings["search_region"] = region
-        if diagnostics:  # a sequence finished without them is redone to get them
-            settings["diagnostics"] = True
+        if diagnostics:  # a sequence finished without them (or at another stride) is redone to get them
+            settings["diagnostics_every"] = diagnostics
     elif mode == "offline":
         settings["enhanced_with"] = read_manifest(root)
     jobs = []

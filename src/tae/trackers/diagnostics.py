@@ -66,9 +66,13 @@ def crop_measures(crop: torch.Tensor, enhanced: torch.Tensor, target: np.ndarray
 
 class CropDiagnostics:
     """Per-crop ``MEASURES`` of one sequence. Before each frame the runner sets ``target`` (the
-    frame's ground-truth box, frame pixels) and ``frame``; the tracker's crop hook calls ``measure``."""
+    frame's ground-truth box, frame pixels) and ``frame``; the tracker's crop hook calls ``measure``.
+    ``every`` > 1 measures the search crops of every ``every``-th frame only (the template always)."""
 
-    def __init__(self) -> None:
+    def __init__(self, every: int = 1) -> None:
+        if int(every) < 1:
+            raise ValueError(f"crop diagnostics: every must be >= 1, got {every!r}")
+        self.every = int(every)
         self.target: np.ndarray = np.full(4, np.nan)
         self.frame = 0
         self.records: dict[str, dict[str, list[float]]] = {k: {"frame": [], **{m: [] for m in MEASURES}} for k in KINDS}
@@ -81,6 +85,8 @@ class CropDiagnostics:
         """Record one crop; a crop without its ``window`` cannot be placed and is refused."""
         if window is None:
             raise ValueError("crop diagnostics need the crop's CropWindow (the tracker passes it to network_crop)")
+        if kind == "search" and self.frame % self.every:
+            return
         values = crop_measures(crop, enhanced, window.to_crop(self.target), maps, reference)
         record = self.records[kind]
         record["frame"].append(self.frame)

@@ -79,8 +79,9 @@ class TrackJob:
     a finished sequence made with other settings is redone, not silently kept."""
     tune_threads: bool = False
     """Each crop or frame size may run the enhancer on 1 thread where faster (``EnhancerRuntime``)."""
-    diagnostics: bool = False
-    """Measure every enhanced crop against the frame's ground truth (``enhance_at="crops"`` only)."""
+    diagnostics: int = 0
+    """Measure the enhanced crops against the frame's ground truth (``enhance_at="crops"`` only):
+    0 = off, k = the template and the search crop of every k-th frame (``tae.trackers.diagnostics``)."""
 
 
 def format_box(box: np.ndarray) -> str:
@@ -135,7 +136,7 @@ def track_sequence(job: TrackJob) -> int:
     if job.diagnostics and tracker.crop_enhancer is not None:
         from tae.trackers.diagnostics import CropDiagnostics
 
-        diagnostics = tracker.crop_diagnostics = CropDiagnostics()
+        diagnostics = tracker.crop_diagnostics = CropDiagnostics(job.diagnostics)
     if not np.isfinite(seq.gt[0]).all():
         raise DataFormatError(seq.frames[0], f"sequence {seq.name!r}: no ground-truth box in frame 1, cannot "
                               "initialise (OPE)")
