@@ -138,7 +138,7 @@ def test_mlflow_has_every_stage_and_metric(tiny_study):
     tagged = [r for r in children if r.data.tags.get("enhancer") == "tae" and r.data.tags.get("tracker") == "kcf"]
     assert tagged and all(r.data.tags.get("benchmark") == "synth" and r.data.tags.get("git_sha") for r in tagged)
     cells = {r.info.run_name: r for r in children if r.data.tags.get("dvc_stage") == "evaluate"}
-    assert sorted(cells) == [f"synth/{t}/{e}" for t in ("kcf", "mosse") for e in ("gamma", "none", "tae")]
+    assert sorted(cells) == scored_cells(repo)
     for name, run in cells.items():
         scores = json.loads((repo / "metrics" / "ope" / f"{name}.json").read_text())
         assert {k: run.data.metrics[k] for k in scores} == scores  # the numbers `dvc metrics show` lists
@@ -155,6 +155,14 @@ def test_mlflow_has_every_stage_and_metric(tiny_study):
     assert [a.path for a in client.list_artifacts(parents[0].info.run_id)] == ["environment.json"]
 
 
+def scored_cells(repo: Path) -> list[str]:
+    """The cells `tae evaluate` scored (their metrics files), ``<benchmark>/<tracker>/<enhancer>``; the
+    tiny study's grid among them."""
+    cells = sorted(f"synth/{p.parent.name}/{p.stem}" for p in (repo / "metrics" / "ope" / "synth").glob("*/*.json"))
+    assert {f"synth/{t}/{e}" for t in ("lpat", "kcf", "mosse") for e in ("gamma", "none", "tae")} <= set(cells)
+    return cells
+
+
 def test_the_printed_view_lists_the_cells_by_auc(tiny_study):
     """`tae evaluate` prints the address of the saved view `study`: the cells it scored, best AUC first."""
     from mlflow.tracking import MlflowClient
@@ -168,7 +176,7 @@ def test_the_printed_view_lists_the_cells_by_auc(tiny_study):
     assert f"the cells side by side in `mlflow ui`: {view_address(experiment.experiment_id, 'study')}" in first.stdout
     state = json.loads(json.loads(experiment.tags["mlflow.sharedViewState.study"])["state"])
     found = client.search_runs([experiment.experiment_id], state["searchFilter"], order_by=["metrics.auc DESC"])
-    assert sorted(r.info.run_name for r in found) == [f"synth/{t}/{e}" for t in ("kcf", "mosse") for e in ("gamma", "none", "tae")]
+    assert sorted(r.info.run_name for r in found) == scored_cells(repo)
     scores = [json.loads((repo / "metrics" / "ope" / f"{r.info.run_name}.json").read_text())["auc"] for r in found]
     assert scores == sorted(scores, reverse=True)
 

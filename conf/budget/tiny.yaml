@@ -23,6 +23,7 @@ train_enhancer:
     crop_size: 96   # the smallest crop SCT's AlexNet perceptual loss takes (pipelines/table2)
 train_tracker:
   epochs: 1
+  optim: {warmup_epochs: 0}   # budget=cpu's one warm-up epoch needs a second epoch after it
   batch_size: 2
   pairs_per_epoch: 4
   val_repeats: 1
