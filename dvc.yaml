@@ -110,6 +110,37 @@ stages:
     outs:
       - ${paths.results}/${item.benchmark}/${item.tracker}/${pipeline.baseline_enhancer}
 
+  track_reference:
+    matrix:
+      benchmark: ${pipeline.benchmarks}
+    cmd: >-
+      tae track --params params.yaml dataset=${item.benchmark} tracker=${pipeline.reference_tracker}
+      enhancer=none
+    deps:
+      - ${paths.prepared}/${item.benchmark}/index.json   # the boxes: it reads no frames
+      - ${paths.code}/src/tae/trackers
+    params:
+      - trackers.${pipeline.reference_tracker}
+      - track
+    outs:
+      - ${paths.results}/${item.benchmark}/${pipeline.reference_tracker}/none
+
+  track_daylight:
+    matrix:
+      benchmark: ${pipeline.daylight_in_use}
+      tracker: ${pipeline.trackers}
+    cmd: >-
+      tae track --params params.yaml dataset=${item.benchmark} tracker=${item.tracker} enhancer=none
+      track.frames=high
+    deps:
+      - ${paths.prepared}/${item.benchmark}
+      - ${paths.code}/src/tae/trackers
+    params:
+      - trackers.${item.tracker}
+      - track
+    outs:
+      - ${paths.results}/${item.benchmark}/${item.tracker}/high
+
   track:
     matrix:
       benchmark: ${pipeline.benchmarks}

@@ -162,6 +162,7 @@ track:
     context: 2.2598425196850394
     outside: keep
   split: test
+  frames: null
   sequences: null
   n_jobs: 2
   isolate: true
@@ -211,6 +212,7 @@ report:
     darkir: DarkIR
     tae: TAE
   tracker_labels:
+    static: Static box
     kcf: KCF
     csrt: CSRT
     mosse: MOSSE
@@ -236,6 +238,10 @@ report:
     - norm_precision
     row_header: Method
     caption: Enhancers in front of the first tracker.
+  - name: day_night
+    layout: day_night
+    caption: The trackers by day (the daylight rendering of the test frames) and by
+      night, without enhancer (Δ = night − day, in points).
   figures:
     enhancer: tae
     tracker: null
@@ -439,6 +445,9 @@ enhancers:
     weights: models/tae/last.ckpt
     options_from_checkpoint: true
 trackers:
+  static:
+    _target_: tae.trackers.make_tracker
+    name: static
   kcf:
     _target_: tae.trackers.make_tracker
     name: kcf
@@ -617,9 +626,14 @@ pipeline:
   - kcf
   - csrt
   - mosse
+  reference_tracker: static
+  daylight:
+  - synth
   trained_in_use:
   - zero_dce_pp
   - tae
   untrained_in_use:
   - gamma
   - clahe
+  daylight_in_use:
+  - synth

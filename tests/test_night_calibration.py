@@ -12,6 +12,7 @@ from conftest import REPO_ROOT, SHARED
 from tiny_benchmark import make_tiny_benchmark
 
 from tae.data import read_frame
+from tae.errors import ConfigError
 from tae.data.nightsynth import build_benchmark
 from tae.data.nightsynth.night import (
     DARKTRACK_110,
@@ -22,7 +23,7 @@ from tae.data.nightsynth.night import (
     real_luma_ranges,
     target_statistics,
 )
-from tae.evaluation.enhancement_gain import calibration_goals, enhancement_table, with_modality
+from tae.evaluation.enhancement_gain import calibration_goals, enhancement_table
 
 PROCESSING = CameraProcessing(luma_sigma=1.2, dark_luma=30.0, chroma_sigma=2.0, sharpen=0.5, quality=95)
 
@@ -95,9 +96,9 @@ def test_enhancement_table_runs_the_pipeline_runner(tmp_path):
     assert (tmp_path / "work" / "mosse" / "gamma" / "seq0.txt").is_file()
     assert enhancement_table(test, trackers, enhancers, tmp_path / "work") == table  # reused, same numbers
     seq = replace(test[0], extra_frames={"high": test[0].frames})
-    assert with_modality(seq, "high").frames == test[0].frames and with_modality(seq, None) is seq
-    with pytest.raises(ValueError, match="no 'high' frames"):
-        with_modality(test[0], "high")
+    assert seq.rendering("high").frames == test[0].frames and seq.rendering(None) is seq
+    with pytest.raises(ConfigError, match="no 'high' frames"):
+        test[0].rendering("high")
 
 
 def _configs(group: str, names) -> dict:

@@ -29,6 +29,7 @@ defaults:
   - /enhancer@enhancers.highlightnet: highlightnet
   - /enhancer@enhancers.hvi_cidnet: hvi_cidnet
   - /enhancer@enhancers.darkir: darkir
+  - /tracker@trackers.static: static
   - /tracker@trackers.kcf: kcf
   - /tracker@trackers.csrt: csrt
   - /tracker@trackers.mosse: mosse
@@ -71,10 +72,14 @@ pipeline:
   enhancers: [gamma, clahe, zero_dce_pp, tae]   # run in front of every tracker (keys of `enhancers`)
   baseline_enhancer: none      # the plain tracker every Δ is measured against
   trackers: [kcf, csrt, mosse] # keys of `trackers`
+  reference_tracker: static    # the frame-1 box held (no enhancer): the first row of every table
+  daylight: [synth]            # benchmarks with a paired daylight rendering (`high`): every tracker also
+                               # tracks it without enhancer (results/<benchmark>/<tracker>/high), the night's cost
   # Derived, not to be set: the enhancers this pipeline trains (enhanced after their training
   # stage, depending on models/<name>) and the others (enhanced with the weights they are given).
   trained_in_use: ${tae.among:${pipeline.enhancers},${pipeline.models},${pipeline.trained_enhancers}}
   untrained_in_use: ${tae.not_among:${pipeline.enhancers},${pipeline.models},${pipeline.trained_enhancers}}
+  daylight_in_use: ${tae.among:${pipeline.benchmarks},${pipeline.daylight}}   # the daylight benchmarks in this study
 
 # Both cores of a laptop: sequences in two processes (results do not depend on the count).
 enhance:

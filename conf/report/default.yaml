@@ -16,6 +16,7 @@ labels:
   darkir: DarkIR
   tae: TAE
 tracker_labels:
+  static: Static box
   kcf: KCF
   csrt: CSRT
   mosse: MOSSE
@@ -34,6 +35,9 @@ tables:
     metrics: [auc, norm_precision]
     row_header: Method
     caption: Enhancers in front of the first tracker.
+  - name: day_night
+    layout: day_night
+    caption: The trackers by day (the daylight rendering of the test frames) and by night, without enhancer (Δ = night − day, in points).
 figures:
   enhancer: tae          # solid boxes / "+TAE" curves in Fig. 3 and 4
   tracker: null          # per-enhancer and per-attribute plots use this tracker (null: the first)

@@ -7,6 +7,7 @@ search_region:         # enhance_at=search_region: the search square around the 
   context: ${train.data.context}
   outside: keep        # keep | region_curve (the rest of the frame through the region's global tone curve)
 split: test            # split of the prepared benchmark (all = every sequence)
+frames: null           # the rendering tracked: null = the benchmark's frames; a paired one of the index (NightSynth: high, low2), results in .../<tracker>/<frames>
 sequences: null        # optional list of sequence names to restrict the run
 n_jobs: 1              # worker processes (one sequence each at a time)
 isolate: true          # run sequences in worker processes even with n_jobs=1 (a native crash fails one sequence)

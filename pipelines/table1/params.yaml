@@ -162,6 +162,7 @@ track:
     context: 2.2598425196850394
     outside: keep
   split: test
+  frames: null
   sequences: null
   n_jobs: 2
   isolate: true
@@ -211,6 +212,7 @@ report:
     darkir: DarkIR
     tae: TAE
   tracker_labels:
+    static: Static box
     kcf: KCF
     csrt: CSRT
     mosse: MOSSE
@@ -427,6 +429,9 @@ enhancers:
     weights: models/tae/last.ckpt
     options_from_checkpoint: true
 trackers:
+  static:
+    _target_: tae.trackers.make_tracker
+    name: static
   kcf:
     _target_: tae.trackers.make_tracker
     name: kcf
@@ -603,6 +608,11 @@ pipeline:
   - mosse
   - medianflow
   - mil
+  reference_tracker: static
+  daylight:
+  - synth
   trained_in_use:
   - tae
   untrained_in_use: []
+  daylight_in_use:
+  - synth

@@ -162,6 +162,7 @@ track:
     context: 2.2598425196850394
     outside: keep
   split: test
+  frames: null
   sequences: null
   n_jobs: 2
   isolate: true
@@ -211,6 +212,7 @@ report:
     darkir: DarkIR
     tae: TAE
   tracker_labels:
+    static: Static box
     kcf: KCF
     csrt: CSRT
     mosse: MOSSE
@@ -446,6 +448,9 @@ enhancers:
     weights: models/tae_ta/last.ckpt
     options_from_checkpoint: true
 trackers:
+  static:
+    _target_: tae.trackers.make_tracker
+    name: static
   kcf:
     _target_: tae.trackers.make_tracker
     name: kcf
@@ -726,8 +731,13 @@ pipeline:
   baseline_enhancer: none
   trackers:
   - csrt
+  reference_tracker: static
+  daylight:
+  - synth
   trained_in_use:
   - tae_baseline
   - tae_ta
   - tae
   untrained_in_use: []
+  daylight_in_use:
+  - synth

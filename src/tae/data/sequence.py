@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -74,6 +74,16 @@ class Sequence:
             have = ", ".join(sorted(self.extra_frames)) or "none"
             raise KeyError(f"sequence {self.name} has no {modality!r} frames (has: {have})")
         return read_frame(self.extra_frames[modality][index])
+
+    def rendering(self, modality: str | None) -> Sequence:
+        """This sequence with its ``modality`` frames (e.g. NightSynth's daylight ``high``) as its frames,
+        the boxes unchanged (the renderings are pixel-aligned); ``None``: the sequence itself."""
+        if modality is None:
+            return self
+        if modality not in self.extra_frames:
+            have = ", ".join(sorted(self.extra_frames)) or "none"
+            raise ConfigError(f"sequence {self.name} has no {modality!r} frames (it has: {have})")
+        return replace(self, frames=self.extra_frames[modality], extra_frames={})
 
     def iter_frames(self) -> Iterator[np.ndarray]:
         """Frames in order, each decoded when reached."""

@@ -10,7 +10,7 @@ NightSynth sequence instead of its night frames.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence as SequenceOf
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -24,15 +24,6 @@ from tae.trackers.base import make_tracker
 from tae.trackers.runner import TrackJob, run_tracking
 
 SCORES = ("auc", "precision", "norm_precision")
-
-
-def with_modality(seq: Sequence, modality: str | None) -> Sequence:
-    """``seq`` whose frames are its ``modality`` frames (``None``: unchanged)."""
-    if modality is None:
-        return seq
-    if modality not in seq.extra_frames:
-        raise ValueError(f"sequence {seq.name} has no {modality!r} frames (it has: {', '.join(sorted(seq.extra_frames)) or 'none'})")
-    return replace(seq, frames=seq.extra_frames[modality], extra_frames={})
 
 
 def score_cell(
@@ -81,7 +72,7 @@ def enhancement_table(
     ``<work_dir>/<tracker>/<enhancer>/`` (``<enhancer>@<modality>`` for another modality).
     """
     protocol = protocol if isinstance(protocol, Protocol) else Protocol.preset(protocol)
-    sequences = [with_modality(s, modality) for s in sequences]
+    sequences = [s.rendering(modality) for s in sequences]
     work_dir = Path(work_dir)
     table: dict[str, dict[str, dict[str, float]]] = {}
     for t_label, tracker in trackers.items():

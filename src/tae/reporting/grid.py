@@ -29,27 +29,42 @@ def load_benchmarks(prepared: str | Path, names: Iterable[str]) -> dict[str, Ben
     return {name: load_index(Path(prepared) / name / "index.json") for name in names}
 
 
-def score_grid(
+DAYLIGHT = "high"
+"""The enhancer-axis label of a tracker run on a benchmark's paired daylight rendering (``track.frames=high``)."""
+REFERENCE_ENHANCER = "none"
+"""The reference tracker (the static box) reads no frames: it runs without enhancer only."""
+
+
+def pipeline_cells(
+    benchmarks: Iterable[str], trackers: Iterable[str], enhancers: Iterable[str], reference_tracker: str | None = None,
+    daylight: Iterable[str] = (),
+) -> list[Cell]:
+    """The cells a pipeline produces: every tracker with every enhancer (``enhancers`` starts with the
+    baseline) on every benchmark, the reference tracker once per benchmark, and every tracker on the
+    daylight rendering of each benchmark in ``daylight``."""
+    benchmarks, trackers, daylight = list(benchmarks), list(trackers), set(daylight)
+    cells = [Cell(b, t, e) for b in benchmarks for t in trackers for e in enhancers]
+    cells += [Cell(b, t, DAYLIGHT) for b in benchmarks if b in daylight for t in trackers]
+    if reference_tracker:
+        cells += [Cell(b, reference_tracker, REFERENCE_ENHANCER) for b in benchmarks]
+    return cells
+
+
+def score_cells(
     benchmarks: Mapping[str, Benchmark],
     results: str | Path,
-    trackers: Iterable[str],
-    enhancers: Iterable[str],
+    cells: Iterable[Cell],
     protocol: Protocol,
     split: str | None = "test",
     n_bootstrap: int = 1000,
     seed: int = 0,
 ) -> dict[Cell, OPEResult]:
     """Score every cell; a missing or malformed result file is an error naming it."""
-    scored: dict[Cell, OPEResult] = {}
-    for bench_name, bench in benchmarks.items():
-        for tracker in trackers:
-            for enhancer in enhancers:
-                cell = Cell(bench_name, tracker, enhancer)
-                scored[cell] = evaluate_folder(
-                    bench, Path(results) / cell.key, protocol, split=split, n_bootstrap=n_bootstrap, seed=seed,
-                    label=f"{tracker}/{enhancer}",
-                )
-    return scored
+    return {
+        cell: evaluate_folder(benchmarks[cell.benchmark], Path(results) / cell.key, protocol, split=split,
+                              n_bootstrap=n_bootstrap, seed=seed, label=f"{cell.tracker}/{cell.enhancer}")
+        for cell in cells
+    }
 
 
 def compare_grid(

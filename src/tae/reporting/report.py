@@ -1,11 +1,17 @@
 """The paper's tables (1–4 layouts), their significance companions, and the speed table.
 
-A table is described by a plain spec (from config), so every paper table is one of two layouts:
+A table is described by a plain spec (from config), so every table is one of three layouts:
 
 * ``tracker_pairs`` (Table 1): for each tracker, a row without and a row with ``enhancer``, the Δ
   of the second against the first, one column block per benchmark;
 * ``enhancer_rows`` (Tables 2–4): one ``tracker``; a baseline row (the tracker alone) and one
-  ``+<enhancer>`` row per enhancer (or per TAE variant), each compared with the baseline.
+  ``+<enhancer>`` row per enhancer (or per TAE variant), each compared with the baseline;
+* ``day_night``: for each tracker, a row on the daylight rendering and a row on the night frames
+  (no enhancer), the Δ of night against day: what the night costs it (benchmarks with a daylight
+  rendering only).
+
+Every layout starts with the reference tracker's row (the static frame-1 box), so a reader sees at
+once what each tracker adds over doing nothing.
 """
 
 from __future__ import annotations
@@ -20,11 +26,12 @@ from typing import Any
 
 import numpy as np
 
-from tae.evaluation import Comparison, OPEResult
+from tae.evaluation import Comparison, OPEResult, compare
 from tae.evaluation.tables import TableRow, paper_table
-from tae.reporting.grid import Cell
+from tae.reporting.grid import DAYLIGHT, REFERENCE_ENHANCER, Cell
 
 METRIC_NAMES = {"auc": "AUC", "precision": "P", "norm_precision": "NormP."}
+LAYOUTS = ("tracker_pairs", "enhancer_rows", "day_night")
 
 
 @dataclass(frozen=True)
@@ -52,8 +59,8 @@ class TableSpec:
             if key in data and data[key] is not None:
                 data[key] = tuple(data[key])
         data["row_labels"] = dict(data.get("row_labels") or {})
-        if data.get("layout") not in ("tracker_pairs", "enhancer_rows"):
-            raise ValueError(f"report table {data.get('name')!r}: layout must be tracker_pairs or enhancer_rows, "
+        if data.get("layout") not in LAYOUTS:
+            raise ValueError(f"report table {data.get('name')!r}: layout must be one of {', '.join(LAYOUTS)}, "
                              f"got {data.get('layout')!r}")
         return cls(**data)
 
@@ -72,8 +79,9 @@ class BuiltRow:
 
 
 def build_rows(spec: TableSpec, benchmarks: Sequence[str], trackers: Sequence[str], baseline: str,
-               labels: Mapping[str, str], tracker_labels: Mapping[str, str]) -> list[BuiltRow]:
-    """The rows of ``spec`` over ``benchmarks`` (cells name ``results/<b>/<t>/<e>``)."""
+               labels: Mapping[str, str], tracker_labels: Mapping[str, str], reference: str | None = None) -> list[BuiltRow]:
+    """The rows of ``spec`` over ``benchmarks`` (cells name ``results/<b>/<t>/<e>``), after the
+    ``reference`` tracker's row where one is given."""
 
     def name(enhancer: str) -> str:
         return spec.label(enhancer, labels)
@@ -84,7 +92,7 @@ def build_rows(spec: TableSpec, benchmarks: Sequence[str], trackers: Sequence[st
     def cells(tracker: str, enhancer: str) -> dict[str, Cell]:
         return {b: Cell(b, tracker, enhancer) for b in benchmarks}
 
-    rows: list[BuiltRow] = []
+    rows: list[BuiltRow] = [BuiltRow(tname(reference), cells(reference, REFERENCE_ENHANCER), None)] if reference else []
     if spec.layout == "tracker_pairs":
         if not spec.enhancer:
             raise ValueError(f"report table {spec.name!r}: tracker_pairs needs `enhancer`")
@@ -92,6 +100,12 @@ def build_rows(spec: TableSpec, benchmarks: Sequence[str], trackers: Sequence[st
             base = tname(tracker)
             rows.append(BuiltRow(base, cells(tracker, baseline), None))
             rows.append(BuiltRow(f"{base}(+{name(spec.enhancer)})", cells(tracker, spec.enhancer), base))
+        return rows
+    if spec.layout == "day_night":
+        for tracker in spec.trackers or trackers:
+            day = f"{tname(tracker)} (day)"
+            rows.append(BuiltRow(day, cells(tracker, DAYLIGHT), None))
+            rows.append(BuiltRow(f"{tname(tracker)} (night)", cells(tracker, baseline), day if spec.deltas else None))
         return rows
     tracker = spec.tracker or trackers[0]
     base = tname(tracker)
@@ -101,6 +115,24 @@ def build_rows(spec: TableSpec, benchmarks: Sequence[str], trackers: Sequence[st
         label = name(enhancer) if not spec.include_baseline else f"+{name(enhancer)}"
         rows.append(BuiltRow(label, cells(tracker, enhancer), base if spec.include_baseline and spec.deltas else None))
     return rows
+
+
+def row_comparisons(rows: Sequence[BuiltRow], scored: Mapping[Cell, OPEResult], comparisons: Mapping[Cell, Comparison],
+                    n_bootstrap: int | None = None, seed: int | None = None) -> dict[Cell, Comparison]:
+    """Each compared row's cells against the same benchmark's cell of its baseline row (paired
+    bootstrap), taken from ``comparisons`` where that is the comparison made there (the cell against
+    the baseline enhancer's) and computed otherwise."""
+    by_label = {row.label: row for row in rows}
+    out: dict[Cell, Comparison] = {}
+    for row in rows:
+        if row.baseline is None:
+            continue
+        for bench, cell in row.cells.items():
+            base = by_label[row.baseline].cells[bench]
+            known = comparisons.get(cell)
+            reuse = known is not None and known.baseline is scored[base]
+            out[cell] = known if reuse else compare(scored[cell], scored[base], n_bootstrap=n_bootstrap, seed=seed)
+    return out
 
 
 def render_table(spec: TableSpec, rows: Sequence[BuiltRow], scored: Mapping[Cell, OPEResult], fmt: str) -> str:

@@ -10,7 +10,7 @@ from omegaconf import DictConfig
 from tae.data import write_json_atomic
 from tae.evaluation import Protocol, parse_rule
 from tae.evaluation.plots import write_curve_csv
-from tae.reporting.grid import SCORES, Cell, cell_metrics, compare_grid, load_benchmarks, score_grid
+from tae.reporting.grid import SCORES, Cell, cell_metrics, compare_grid, load_benchmarks, pipeline_cells, score_cells
 from tae.stages.config import stage_main
 from tae.tracking import stage_run
 
@@ -31,12 +31,16 @@ def protocol_from(cfg: DictConfig) -> Protocol:
 
 
 def score_pipeline(cfg: DictConfig):
-    """Scores and Δs of every cell named by ``cfg.pipeline`` (shared by ``evaluate`` and ``report``)."""
+    """Scores and Δs of every cell named by ``cfg.pipeline`` (shared by ``evaluate`` and ``report``): each
+    tracker with each enhancer, on the daylight rendering (its Δ against the baseline is daylight minus
+    night) and the reference tracker."""
     pipeline, ev = cfg.pipeline, cfg.evaluation
     benchmarks = load_benchmarks(cfg.paths.prepared, pipeline.benchmarks)
     enhancers = [str(pipeline.baseline_enhancer), *[e for e in pipeline.enhancers if e != pipeline.baseline_enhancer]]
-    scored = score_grid(benchmarks, cfg.paths.results, list(pipeline.trackers), enhancers, protocol_from(cfg),
-                        split=ev.split, n_bootstrap=int(ev.n_bootstrap), seed=int(ev.seed))
+    cells = pipeline_cells(benchmarks, list(pipeline.trackers), enhancers, pipeline.get("reference_tracker"),
+                           pipeline.get("daylight_in_use") or ())
+    scored = score_cells(benchmarks, cfg.paths.results, cells, protocol_from(cfg), split=ev.split,
+                         n_bootstrap=int(ev.n_bootstrap), seed=int(ev.seed))
     comparisons = compare_grid(scored, str(pipeline.baseline_enhancer))
     return benchmarks, scored, comparisons
 

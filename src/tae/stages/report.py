@@ -10,7 +10,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from tae.data.index import write_text_atomic
 from tae.evaluation.plots import plot_attribute_grid, plot_success_precision
-from tae.reporting.grid import Cell
+from tae.reporting.grid import REFERENCE_ENHANCER, Cell
 from tae.reporting.qualitative import qualitative_strip, tracks_for
 from tae.reporting.report import (
     TableSpec,
@@ -18,6 +18,7 @@ from tae.reporting.report import (
     qualitative_choice,
     read_target_awareness,
     render_table,
+    row_comparisons,
     significance_table,
     speed_markdown,
     speed_rows,
@@ -58,24 +59,30 @@ def run(cfg: DictConfig) -> Path:
     baseline = str(pipeline.baseline_enhancer)
     labels = dict(report.get("labels") or {})
     tracker_labels = dict(report.get("tracker_labels") or {})
+    reference = pipeline.get("reference_tracker")
+    daylight = list(pipeline.get("daylight_in_use") or ())
     md_parts, tex_parts = [], []
     for raw in report.tables:
         spec = TableSpec.from_config(OmegaConf.to_container(raw, resolve=True))
-        rows = build_rows(spec, list(spec.benchmarks or pipeline.benchmarks), list(pipeline.trackers), baseline,
-                          labels, tracker_labels)
+        default_benchmarks = daylight if spec.layout == "day_night" else list(pipeline.benchmarks)
+        table_benchmarks = list(spec.benchmarks or default_benchmarks)
+        if not table_benchmarks:  # a day/night table in a study without a daylight rendering
+            continue
+        rows = build_rows(spec, table_benchmarks, list(pipeline.trackers), baseline, labels, tracker_labels, reference)
         missing = sorted({c.key for r in rows for c in r.cells.values() if c not in scored})
         if missing:
             raise ValueError(f"report table {spec.name!r} needs results that the pipeline does not produce: "
                              f"{', '.join(missing)} (add them to pipeline.trackers / pipeline.enhancers)")
         md, tex = render_table(spec, rows, scored, "markdown"), render_table(spec, rows, scored, "latex")
+        compared = row_comparisons(rows, scored, comparisons)
         write_text_atomic(out / "tables" / f"{spec.name}.md", md)
         write_text_atomic(out / "tables" / f"{spec.name}.tex", tex)
-        write_text_atomic(out / "tables" / f"{spec.name}.csv", table_csv(rows, scored, comparisons, spec.metrics))
-        sig_md = significance_table(rows, comparisons, spec.metrics, "markdown")
+        write_text_atomic(out / "tables" / f"{spec.name}.csv", table_csv(rows, scored, compared, spec.metrics))
+        sig_md = significance_table(rows, compared, spec.metrics, "markdown")
         if sig_md:
             write_text_atomic(out / "tables" / f"{spec.name}_significance.md", sig_md)
             write_text_atomic(out / "tables" / f"{spec.name}_significance.tex",
-                              significance_table(rows, comparisons, spec.metrics, "latex"))
+                              significance_table(rows, compared, spec.metrics, "latex"))
         diagnostics = read_target_awareness(Path(cfg.paths.metrics) / "train",
                                             sorted({c.enhancer for r in rows for c in r.cells.values()}))
         aware_md = target_awareness_table(spec, rows, labels, diagnostics, "markdown")
@@ -97,6 +104,8 @@ def run(cfg: DictConfig) -> Path:
         pairs = {f"{tracker_labels.get(t, t)}{'' if e == baseline else '(+' + labels.get(e, e) + ')'}":
                  scored[Cell(bench, t, e)] for t in pipeline.trackers for e in (baseline, figure_enhancer)
                  if Cell(bench, t, e) in scored}
+        if reference:  # the floor every curve is read against
+            pairs = {tracker_labels.get(reference, reference): scored[Cell(bench, reference, REFERENCE_ENHANCER)], **pairs}
         plot_success_precision(pairs, fig_dir / "trackers", str(bench))
         by_enhancer = {labels.get(e, e) or e: scored[Cell(bench, main_tracker, e)] for e in enhancers}
         plot_success_precision(by_enhancer, fig_dir / "enhancers", f"{bench}, {tracker_labels.get(main_tracker, main_tracker)}")

@@ -33,6 +33,7 @@ EXAMPLES = (
     "tae track tracker=csrt enhancer=tae track.mode=online track.enhance_at=search_region track.runtime=auto",
     "tae track -m tracker=kcf,csrt,mosse enhancer=none track.n_jobs=2",
     "tae track --params params.yaml dataset=synth tracker=csrt enhancer=tae track.label=tae",
+    "tae track tracker=csrt enhancer=none track.frames=high  # NightSynth's daylight rendering -> .../csrt/high",
 )
 
 
@@ -42,7 +43,8 @@ def run(cfg: DictConfig) -> TrackOutcome:
     if stage.mode not in MODES:
         raise ConfigError(f"track.mode must be one of {', '.join(MODES)}, got {stage.mode!r}")
     benchmark = load_benchmark(cfg)
-    sequences = split_sequences(benchmark, stage.split, stage.get("sequences"))
+    rendering = stage.get("frames")
+    sequences = [s.rendering(rendering) for s in split_sequences(benchmark, stage.split, stage.get("sequences"))]
     make_tracker = factory(cfg.tracker)
     probe = make_tracker()  # fails fast on bad options; gives the label and hooks
     make_enhancer = factory(cfg.enhancer)
@@ -50,10 +52,13 @@ def run(cfg: DictConfig) -> TrackOutcome:
     # enhancer here (offline reads its frames from disk, and needs no torch for them).
     identity = cfg.enhancer.get("name") == "none"
     label = enhancer_label(cfg, stage)
+    if rendering and not stage.get("label"):  # never the folder of the benchmark's own frames
+        label = str(rendering) if identity else f"{label}_{rendering}"
     if not probe.reads_frames:
         if not identity:
-            raise ConfigError(f"tracker {probe.name!r} replays stored results: set enhancer=none and name the "
-                             "enhancer they were made with in tracker.enhancer_label")
+            raise ConfigError(f"tracker {probe.name!r} reads no frames (it replays stored results or holds the "
+                             "first box): set enhancer=none (for replayed files, name the enhancer they were made "
+                             "with in tracker.enhancer_label)")
         label = str(getattr(probe, "enhancer_label", label))
     mode = "none" if identity else str(stage.mode)
     if mode == "auto":  # enhance what the tracker looks at: its crops where it has the hook
@@ -61,6 +66,9 @@ def run(cfg: DictConfig) -> TrackOutcome:
     enhance_at = str(stage.enhance_at)
     if enhance_at == "auto":
         enhance_at = "crops" if "crops" in probe.enhancer_hooks else "frame"
+    if rendering and mode == "offline":
+        raise ConfigError(f"track.frames={rendering}: the enhance stage enhanced the benchmark's own frames; "
+                          "enhance the rendering live (track.mode=online) or track it with enhancer=none")
     if mode == "online":
         if enhance_at not in probe.enhancer_hooks:
             raise ConfigError(f"tracker {probe.name!r} has no {enhance_at!r} hook (offers: {', '.join(probe.enhancer_hooks)})")
@@ -90,7 +98,9 @@ def run(cfg: DictConfig) -> TrackOutcome:
             str(stage.device), stage.channel_order, offline_s, mode, region, runtime, onnx_cache, settings,
             tune_threads=stage.get("torch_threads") is None,
         ))
-    meta = {"benchmark": benchmark.name, "tracker": probe.label, "enhancer": label, "mode": mode,
+    if rendering:
+        settings["frames"] = str(rendering)
+    meta = {"benchmark": benchmark.name, "tracker": probe.label, "enhancer": label, "mode": mode, "frames": rendering,
             "enhance_at": enhance_at if mode == "online" else None, "channel_order": stage.channel_order,
             "device": str(stage.device), "runtime": runtime if mode == "online" else None, "n_jobs": int(stage.n_jobs), "split": stage.split,
             "deterministic": probe.deterministic}

@@ -13,7 +13,7 @@ from tae.trackers.base import TRACKERS, Tracker, make_tracker, register
 
 _DISCOVERED = False
 _NOT_TRACKERS = ("base", "runner", "deep", "parity", "pysot_common")
-_TORCH_FREE = ("opencv", "external")
+_TORCH_FREE = ("opencv", "external", "static")
 
 
 def discover() -> dict[str, type[Tracker]]:

@@ -55,7 +55,8 @@ class Tracker(ABC):
     deterministic: ClassVar[bool] = True
     """False where the wrapped code has randomness we cannot seed (same input, different boxes)."""
     reads_frames: ClassVar[bool] = True
-    """False for trackers that replay stored boxes: the runner then skips decoding frames."""
+    """False for trackers whose boxes do not depend on the frames (replayed result files, the static
+    box): the runner then skips decoding frames and records no speed."""
 
     def __init__(self) -> None:
         self.frame_enhancer: OnlineEnhancer | None = None
