@@ -15,8 +15,11 @@ from tae.trackers import Tracker
 
 
 def make_tiny_benchmark(prepared: Path, name: str = "tiny", n_sequences: int = 3, n_frames: int = 10,
-                        size: tuple[int, int] = (64, 48), seed: int = 0) -> Benchmark:
-    """Write ``prepared/<name>/index.json`` + PNG frames; returns the benchmark (all sequences in ``test``)."""
+                        size: tuple[int, int] = (64, 48), seed: int = 0, high: bool = False) -> Benchmark:
+    """Write ``prepared/<name>/index.json`` + PNG frames; returns the benchmark (all sequences in ``test``).
+
+    ``high``: each sequence also has a ``high`` rendering (its frames twice as bright), as NightSynth's
+    daylight frames."""
     rng = np.random.default_rng(seed)
     width, height = size
     root = prepared / name / "frames"
@@ -26,7 +29,7 @@ def make_tiny_benchmark(prepared: Path, name: str = "tiny", n_sequences: int = 3
         target = rng.integers(120, 256, (14, 16, 3)).astype(np.uint8)
         vx, vy = rng.uniform(-1.5, 1.5, 2)
         x0, y0 = 20.0 + s, 15.0
-        frames, gt = [], []
+        frames, gt, bright = [], [], []
         for i in range(n_frames):
             x, y = x0 + vx * i, y0 + vy * i
             frame = background.copy()
@@ -37,7 +40,12 @@ def make_tiny_benchmark(prepared: Path, name: str = "tiny", n_sequences: int = 3
             write_frame(path, frame)
             frames.append(path)
             gt.append([xi + 0.25, yi + 0.5, 16.0, 14.0])
-        sequences[f"seq{s}"] = Sequence(f"seq{s}", tuple(frames), np.array(gt), frame_size=size)
+            if high:
+                bright.append(root / "high" / f"seq{s}" / path.name)
+                bright[-1].parent.mkdir(parents=True, exist_ok=True)
+                write_frame(bright[-1], np.clip(frame.astype(int) * 2, 0, 255).astype(np.uint8))
+        extra = {"high": tuple(bright)} if high else {}
+        sequences[f"seq{s}"] = Sequence(f"seq{s}", tuple(frames), np.array(gt), frame_size=size, extra_frames=extra)
     benchmark = Benchmark(name, root, sequences, {"test": sorted(sequences)})
     write_index(benchmark, prepared / name / "index.json")
     return benchmark

@@ -40,7 +40,7 @@ from tae.data.sequence import Benchmark
 
 __all__ = ["ATTRIBUTE_NAMES", "CATEGORIES", "PRESETS", "Preset", "build_benchmark", "plan_sequences", "render_sequence"]
 
-GENERATOR_VERSION = 3
+GENERATOR_VERSION = 4
 
 
 def _largest_remainder(weights: np.ndarray, total: int, floor: int) -> np.ndarray:
@@ -67,7 +67,8 @@ def plan_sequences(preset: Preset, seed: int) -> list[dict[str, Any]]:
         for category in classes:
             numbers[category] += 1
             name = f"{category.lower().replace('-', '_')}_{numbers[category]:04d}"
-            length = int(rng.integers(preset.min_length, preset.max_length + 1))
+            low, high = preset.lengths(split)
+            length = int(rng.integers(low, high + 1))
             plan.append({"name": name, "category": str(category), "split": split, "length": length, "index": len(plan)})
     return plan
 
@@ -85,11 +86,11 @@ def render_sequence(root: Path, preset: Preset, seed: int, entry: dict[str, Any]
     # sensor output is stored losslessly (PNG) or, where the preset asks, as JPEG.
     night_ext = ".jpg" if preset.camera_processing or preset.jpeg_quality else ".png"
     for t, frame in enumerate(renderer.track_and_frames()):
-        for folder, rgb, jpeg in (("data_seq", frame.night, frame.night_jpeg), ("low2", frame.low2, frame.low2_jpeg)):
-            if jpeg is not None:
-                write_bytes_atomic(staging / folder / frame_name(t, night_ext), jpeg)
+        for folder, stored in (("data_seq", frame.night_stored), ("low2", frame.low2_stored)):
+            if isinstance(stored, bytes):
+                write_bytes_atomic(staging / folder / frame_name(t, night_ext), stored)
             else:
-                write_frame(staging / folder / frame_name(t, night_ext), rgb, preset.jpeg_quality)
+                write_frame(staging / folder / frame_name(t, night_ext), stored, preset.jpeg_quality)
         write_frame(staging / "high" / frame_name(t, ".png"), frame.high)
         write_frame(staging / "light" / frame_name(t, ".png"), frame.light)
     track = renderer.track

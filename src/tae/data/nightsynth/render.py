@@ -25,7 +25,7 @@ from tae.data.nightsynth.night import (
     tone_table,
 )
 from tae.data.nightsynth.presets import CATEGORIES, Preset
-from tae.data.nightsynth.scene import Scene, add_overpass, add_tree, build_scene
+from tae.data.nightsynth.scene import LAMP_GRID, Scene, add_overpass, add_tree, build_scene
 from tae.data.nightsynth.targets import CLASS_SPECS, Agent, Layers, make_agent, plan_route, render_agent
 
 DAYLIGHT = 1.1  # exposure of the normal-light frame (albedo 0.9 → near white)
@@ -39,22 +39,34 @@ EVENTS = ("zoom", "turn", "rotate", "fast", "overpass", "trees", "lag", "same_cl
 class Frame:
     """Everything rendered for one frame."""
 
-    night: np.ndarray
-    low2: np.ndarray
     high: np.ndarray
     light: np.ndarray
     target_alpha: np.ndarray  # (H, W) coverage of the target, before occlusion
     visible: float
     illumination: float
-    # The JPEG files the camera stored for ``night`` and ``low2`` (camera processing on; else None):
-    # written as they are, so the stored frames are the camera's own, not a re-encoding of them.
-    night_jpeg: bytes | None = None
-    low2_jpeg: bytes | None = None
+    # The two night shots as stored: the camera's own JPEG files (camera processing on; written as
+    # they are, not re-encoded), else the sensor's 8-bit output.
+    night_stored: np.ndarray | bytes
+    low2_stored: np.ndarray | bytes
+
+    @property
+    def night(self) -> np.ndarray:
+        """The night frame as every reader decodes it."""
+        return _pixels(self.night_stored)
+
+    @property
+    def low2(self) -> np.ndarray:
+        return _pixels(self.low2_stored)
+
+
+def _pixels(stored: np.ndarray | bytes) -> np.ndarray:
+    return decode_jpeg(stored) if isinstance(stored, bytes) else stored
 
 
 def initial_size(rng: np.random.Generator, width: int) -> float:
-    """First-box √(w·h) in pixels: log-normal, median 75 px at 1080p-equivalent, within 12-280 px."""
-    return float(np.clip(np.exp(rng.normal(np.log(75.0), 0.65)), 12.0, 280.0)) * width / REFERENCE_WIDTH
+    """First-box √(w·h) in pixels: log-normal, median 100 px at 1080p-equivalent (UAVDark135's first
+    boxes: median 104, 10th percentile 44), within 48-320 px (12-80 px at 480×270)."""
+    return float(np.clip(np.exp(rng.normal(np.log(100.0), 0.5)), 48.0, 320.0)) * width / REFERENCE_WIDTH
 
 
 class SequenceRenderer:
@@ -90,19 +102,22 @@ class SequenceRenderer:
         spec = CLASS_SPECS[category]
         events = {k: bool(rng.random() < getattr(preset, f"p_{k}")) for k in EVENTS}
         self.events = events
-        travel = spec.speed[1] * n / 30.0
-        extent = float(np.clip(travel * 2 + 120, 200, 520))
+        speed = float(rng.uniform(*spec.speed))
+        # The town holds the route (its speed drifts by at most ~30 % over a sequence) with room
+        # around it for the view and the traffic.
+        travel = speed * 1.3 * n / 30.0
+        extent = float(np.clip(travel + 160, 200, preset.texture_size / 3))  # at least 3 texels per metre
         self.scene = scene = build_scene(rng, extent, preset.texture_size)
         road = scene.roads[int(rng.integers(len(scene.roads)))]
         direction = int(rng.choice([-1, 1]))
-        xy, heading = plan_route(rng, scene, category, n, events["turn"], road=road, direction=direction)
+        xy, heading = plan_route(rng, scene, category, n, events["turn"], road=road, direction=direction, speed=speed)
         self.target = make_agent(rng, category, xy, heading)
         start = float(xy[0][1 - road.axis])
         self.others = self._distractors(rng, scene, road, direction, start, n, events)
         clear = self.target.size[0] + 4.0  # occluders stay this far from where the target starts
         if events["overpass"]:
             t = int(rng.integers(n // 3, max(2 * n // 3, n // 3 + 1)))
-            width = self.target.size[0] + float(rng.uniform(6, 16))
+            width = self.target.size[0] + float(rng.uniform(3, 8))  # the deck hides the target for a moment
             if np.linalg.norm(xy[t] - xy[0]) > width / 2 + clear:
                 add_overpass(scene, xy[t], np.array([np.cos(heading[t]), np.sin(heading[t])]), width)
         if events["trees"]:
@@ -205,20 +220,15 @@ class SequenceRenderer:
         w, h = self.size
         cam, scene = self.camera, self.scene
         hom = cam.ground_homography(t, scene.texels_per_metre)
-        # Beyond its edge the town continues mirrored, so high, oblique views see no border.
-        textures = (scene.albedo, scene.emit, scene.occluder) if self.occluded else (scene.albedo, scene.emit)
-        albedo, emit, *occluder = (
-            cv2.warpPerspective(tex, hom, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT_101)
-            for tex in textures
-        )
-        # Lamp irradiance is smooth: warped at half resolution, then upsampled.
+        horizon = int(np.clip(np.ceil(cam.horizon_row(t) + 2), 0, h))  # rows above it see the sky
+        albedo, emit = (cv2.cvtColor(warp_ground(scene.pyramid(name), hom, (w, h), horizon), cv2.COLOR_RGBA2RGB)
+                        for name in ("albedo", "emit"))
+        occluder = [warp_ground(scene.pyramid("occluder"), hom, (w, h), horizon)] if self.occluded else []
+        # Lamp irradiance is smooth: warped from its coarse grid at half resolution, then upsampled.
         half = np.diag([0.5, 0.5, 1.0]) @ hom
-        lamp = cv2.warpPerspective(scene.lamp, half, (w // 2, h // 2), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT_101)
-        lamp = cv2.resize(lamp, (w, h), interpolation=cv2.INTER_LINEAR)
-        horizon = int(np.clip(np.ceil(cam.horizon_row(t) + 2), 0, h))
-        albedo[:horizon] = 0.0
+        lamp = warp_ground(scene.pyramid("lamp"), half, (w // 2, h // 2), horizon // 2, LAMP_GRID)
+        lamp = cv2.resize(cv2.cvtColor(lamp, cv2.COLOR_RGBA2RGB), (w, h), interpolation=cv2.INTER_LINEAR)
         lamp[:horizon] = 0.0
-        emit[:horizon] = 0.0
         layers = Layers(albedo=albedo, emit=emit, light=np.zeros_like(albedo))
         agents = [self.target] + self.others
         depth = [float(cam.project(t, np.c_[a.xy[t : t + 1], [[0.0]]])[1][0]) for a in agents]
@@ -236,23 +246,21 @@ class SequenceRenderer:
             elif target_region is not None:
                 over[region] = 1 - (1 - over[region]) * (1 - alpha)
         albedo, emit, local = layers.albedo, layers.emit, layers.light
-        occ = occluder[0] if occluder else None
-        if occ is not None:
-            occ[:horizon] = 0.0
-        if occ is not None and occ[..., 3].max() > 0:  # trees or a bridge in view: they cover the ground, the lights and the agents
-            a = occ[..., 3:4]
-            keep = 1 - a
-            albedo *= keep
-            albedo += occ[..., :3] * a
-            emit *= keep
-            local *= keep
-            over = 1 - (1 - over) * keep[..., 0]
+        cover = cv2.extractChannel(occluder[0], 3) if occluder else None
+        if cover is not None and cover.max() > 0:  # trees or a bridge in view: they cover the ground, the lights and the agents
+            keep = 1 - cover
+            keep3 = cv2.merge([keep, keep, keep])
+            albedo *= keep3
+            albedo += cv2.cvtColor(occluder[0], cv2.COLOR_RGBA2RGB)  # drawn anti-aliased, area-averaged over 0: colour × coverage
+            emit *= keep3
+            local *= keep3
+            over = 1 - (1 - over) * keep
         visible = 0.0
         if target_region is not None and target_alpha[target_region].sum() > 0:
             roi = target_alpha[target_region]
             visible = float((roi * (1 - over[target_region])).sum() / roi.sum())
         p = self.night_params
-        ambient = self.ambient_scale[t] * p.ambient * np.array(p.ambient_colour, np.float32)
+        ambient = np.array(p.ambient_colour, np.float32) * np.float32(self.ambient_scale[t] * p.ambient)  # float32, as every layer
         glow = bloom(emit, p.bloom, w)
         sources = lamp  # local sources' irradiance, reused in place: lamps (scaled) + vehicle lamps
         sources *= np.float32(self.lamp_scale[t])
@@ -270,10 +278,8 @@ class SequenceRenderer:
         self._metered = metered_luma(radiance, exposure, p, self.tone_table)
         night = expose(radiance, exposure, p, self.noise_seed + 2 * t, self.tone_table)
         low2 = expose(radiance, exposure * p.second_exposure, p, self.noise_seed + 2 * t + 1, self.tone_table)
-        night_jpeg = low2_jpeg = None
         if p.processing is not None:
-            night_jpeg, low2_jpeg = camera_jpeg(night, p.processing), camera_jpeg(low2, p.processing)
-            night, low2 = decode_jpeg(night_jpeg), decode_jpeg(low2_jpeg)
+            night, low2 = camera_jpeg(night, p.processing), camera_jpeg(low2, p.processing)
         albedo *= np.float32(DAYLIGHT)
         high = encode_srgb(albedo)
         high[:horizon] = encode_srgb(np.array(SKY_DAY, np.float32))
@@ -281,9 +287,41 @@ class SequenceRenderer:
         sources += glow
         sources *= np.float32(LIGHT_MAP_SCALE)
         light = encode_srgb(sources)
-        target_lamp = float(scene.sample(scene.lamp, self.target.xy[t : t + 1])[0] @ LUMA)
+        target_lamp = float(scene.lamp_at(self.target.xy[t : t + 1])[0] @ LUMA)
         illumination = float(ambient @ LUMA + self.lamp_scale[t] * target_lamp)
-        return Frame(night, low2, high, light, target_alpha, visible, illumination, night_jpeg, low2_jpeg)
+        return Frame(high, light, target_alpha, visible, illumination, night, low2)
+
+
+def warp_ground(levels: list[np.ndarray], hom: np.ndarray, size: tuple[int, int], top: int, cell: float = 1.0) -> np.ndarray:
+    """The ground texture seen through ``hom`` (texture units → image pixels) in a ``size`` image,
+    rows from ``top`` down (rows above are 0); beyond its edge the town continues mirrored, so high,
+    oblique views see no border.
+
+    ``levels`` is the texture's mip pyramid, level 0's texels ``cell`` texture units wide. The camera
+    has no roll, so every image row sees the ground at one distance: each band of rows reads the level
+    whose texels are nearest its pixels' footprint on the ground (the geometric mean of its sides).
+    """
+    w, h = size
+    out = np.zeros((h, w, levels[0].shape[2]), np.float32)
+    if top >= h:
+        return out
+    rows = np.arange(top, h, dtype=np.float64)
+    inv = np.linalg.inv(hom)
+    points = np.stack([np.full_like(rows, w / 2), rows, np.ones_like(rows)])
+    corners = [inv @ (points + shift[:, None]) for shift in (np.zeros(3), np.array([1.0, 0, 0]), np.array([0, 1.0, 0]))]
+    ground = [c[:2] / c[2] for c in corners]
+    dx, dy = ground[1] - ground[0], ground[2] - ground[0]
+    footprint = np.sqrt(np.abs(dx[0] * dy[1] - dx[1] * dy[0])) / cell
+    level = np.clip(np.floor(np.log2(np.maximum(footprint, 1e-9)) + 0.5), 0, len(levels) - 1).astype(int)
+    starts = np.flatnonzero(np.diff(level, prepend=-1))
+    for begin, end in zip(starts, [*starts[1:], len(rows)]):
+        texel = cell * 2.0 ** level[begin]
+        y0, y1 = top + int(begin), top + int(end)
+        to_level = np.array([[texel, 0, 0.5 * texel - 0.5], [0, texel, 0.5 * texel - 0.5], [0, 0, 1.0]])
+        band = np.array([[1, 0, 0], [0, 1, -y0], [0, 0, 1.0]]) @ hom @ to_level
+        out[y0:y1] = cv2.warpPerspective(levels[level[begin]], band, (w, y1 - y0), flags=cv2.INTER_LINEAR,
+                                         borderMode=cv2.BORDER_REFLECT_101).reshape(y1 - y0, w, -1)
+    return out
 
 
 def _traffic_mix() -> list[float]:

@@ -24,7 +24,9 @@ CONCRETE = (0.3, 0.29, 0.27)
 LAMP_COLOURS = {"sodium": (1.0, 0.6, 0.25), "led": (0.92, 0.93, 1.0), "warm": (1.0, 0.82, 0.6)}
 NEON = ((1.0, 0.15, 0.6), (0.2, 0.5, 1.0), (0.2, 1.0, 0.5), (1.0, 0.9, 0.7), (1.0, 0.4, 0.1))
 SIDEWALK_WIDTH = 3.5
-LAMP_GRID = 4  # lamp irradiance is smooth: it is accumulated on a 4× coarser grid, then upsampled
+LAMP_GRID = 4  # lamp irradiance is smooth: it is kept on a 4× coarser grid
+MIP_LEVELS = 4  # texture levels of 1, 2, 4 and 8 texels: a view that minifies the ground reads the level
+                # whose texels are about a pixel, as a camera pixel integrates what it sees
 
 
 @dataclass(frozen=True)
@@ -58,13 +60,28 @@ class Scene:
     lamp_height: float
     parked: list[tuple[float, float, float, str]] = field(default_factory=list)
 
-    def texel(self, xy: np.ndarray) -> np.ndarray:
-        return np.asarray(xy) * self.texels_per_metre
+    _pyramids: dict[str, list[np.ndarray]] = field(default_factory=dict, repr=False)
 
-    def sample(self, texture: np.ndarray, xy: np.ndarray) -> np.ndarray:
-        """Nearest-texel values of ``texture`` at world points ``(M, 2)`` (clamped to the texture)."""
-        ij = np.clip(np.round(self.texel(xy)).astype(int), 0, texture.shape[0] - 1)
-        return texture[ij[:, 1], ij[:, 0]]
+    def lamp_at(self, xy: np.ndarray) -> np.ndarray:
+        """Street-lamp irradiance ``(M, 3)`` at world points ``(M, 2)`` (nearest cell, clamped to the town)."""
+        ij = np.clip(np.round(np.asarray(xy) * (self.lamp.shape[0] / self.extent)).astype(int), 0, self.lamp.shape[0] - 1)
+        return self.lamp[ij[:, 1], ij[:, 0]]
+
+    def pyramid(self, name: str) -> list[np.ndarray]:
+        """The mip levels of texture ``name`` (``albedo``, ``emit``, ``occluder``, ``lamp``): each an
+        area average of the one before at half the size, made on first use; four channels (an RGB
+        texture gets a zero fourth), which OpenCV warps twice as fast as three."""
+        if name not in self._pyramids:
+            texture = getattr(self, name)
+            if texture.shape[2] == 3:
+                texture = cv2.cvtColor(texture, cv2.COLOR_RGB2RGBA)
+                texture[..., 3] = 0.0
+            levels = [texture]
+            while len(levels) < MIP_LEVELS and min(levels[-1].shape[:2]) >= 64:
+                top = levels[-1]
+                levels.append(cv2.resize(top, (top.shape[1] // 2, top.shape[0] // 2), interpolation=cv2.INTER_AREA))
+            self._pyramids[name] = levels
+        return self._pyramids[name]
 
 
 def multiscale_noise(rng: np.random.Generator, size: int) -> np.ndarray:
@@ -158,7 +175,6 @@ def build_scene(rng: np.random.Generator, extent: float, texture_size: int) -> S
     lamp_colour = np.array(LAMP_COLOURS[str(rng.choice(list(LAMP_COLOURS)))], np.float32)
     for road in scene.roads:
         _street_lamps(rng, scene, paint, road, lamp_colour)
-    scene.lamp = cv2.resize(scene.lamp, (size, size), interpolation=cv2.INTER_LINEAR)
     return scene
 
 
@@ -307,7 +323,7 @@ CUT_OFF = 4.0
 def _lamp_pool(scene: Scene, x: float, y: float, height: float, colour: np.ndarray) -> None:
     """Add one lamp's ground irradiance around (x, y), ``height`` metres up (see BATWING)."""
     size = scene.lamp.shape[0]
-    ppm = size / scene.extent  # the coarse grid while the town is built, full resolution afterwards
+    ppm = size / scene.extent
     reach = int(CUT_OFF * height * ppm)
     cx, cy = x * ppm, y * ppm
     i0, i1 = max(int(cy) - reach, 0), min(int(cy) + reach + 1, size)
