@@ -18,8 +18,8 @@ import numpy as np
 LUMA = np.array([0.299, 0.587, 0.114], np.float32)  # BT.601, as ADTrack's illuminance test
 # Ranges of the in-camera processing drawn per sequence (CameraProcessing), set against the
 # 20 real frames (docs/nightsynth.md, "Calibration against real night").
-LUMA_SIGMA = (0.8, 1.6)
-DARK_LUMA = (24.0, 48.0)
+LUMA_SIGMA = (1.0, 2.0)
+DARK_LUMA = (32.0, 64.0)
 QUALITY = (35, 70)
 TOE = (0.005, 0.02)
 MEAN_LUMA = 21.0  # median of the mean luma auto-exposure aims at
@@ -67,7 +67,7 @@ def sample_processing(rng: np.random.Generator) -> CameraProcessing:
         luma_sigma=float(rng.uniform(LUMA_SIGMA[0], LUMA_SIGMA[1])),
         dark_luma=float(rng.uniform(DARK_LUMA[0], DARK_LUMA[1])),
         chroma_sigma=float(rng.uniform(1.5, 3.0)),
-        sharpen=float(rng.uniform(0.2, 0.8)),
+        sharpen=float(rng.uniform(0.1, 0.5)),
         quality=int(rng.integers(QUALITY[0], QUALITY[1] + 1)),
     )
 
@@ -81,14 +81,14 @@ def sample_night(rng: np.random.Generator, n: int, light_change: bool, processin
     return NightParams(
         ambient=float(np.exp(rng.uniform(np.log(0.003), np.log(0.02)))),
         ambient_colour=tuple(float(v) for v in rng.uniform([0.7, 0.8, 1.0], [0.9, 0.95, 1.2])),
-        target_mean_luma=float(np.clip(np.exp(rng.normal(np.log(MEAN_LUMA), 0.55)), 7.0, 70.0)),
+        target_mean_luma=float(np.clip(np.exp(rng.normal(np.log(MEAN_LUMA), 0.45)), 11.0, 70.0)),
         second_exposure=float(np.exp(rng.uniform(np.log(0.5), np.log(2.0)))),
         full_well=float(np.exp(rng.uniform(np.log(800), np.log(6000)))),
         read_noise=float(rng.uniform(1.0, 4.0)),
         black_level=float(rng.uniform(0.002, 0.01)),
         gamma=float(rng.uniform(1.7, 2.2)),
         toe=float(rng.uniform(TOE[0], TOE[1])) if processing else 0.0,
-        bloom=float(rng.uniform(0.05, 0.2)),
+        bloom=float(rng.uniform(0.08, 0.25)),
         light_change=change,
         flicker=float(rng.uniform(0.0, 0.01)),
         processing=sample_processing(rng) if processing else None,
@@ -105,9 +105,10 @@ def camera_jpeg(rgb: np.ndarray, processing: CameraProcessing) -> bytes:
     smooth -= y
     smooth *= weight
     y += smooth
-    y += np.float32(p.sharpen) * (y - cv2.GaussianBlur(y, (0, 0), 1.5))
-    chroma = cv2.GaussianBlur(ycc[..., 1:].astype(np.float32), (0, 0), p.chroma_sigma)
-    out = _saturate(cv2.merge([y, chroma]), cv2.CV_8U)
+    # unsharp mask y + sharpen·(y − blur(y)), rounded to 8 bits in the same pass
+    luma = cv2.addWeighted(y, 1.0 + p.sharpen, cv2.GaussianBlur(y, (0, 0), 1.5), -p.sharpen, 0.0, dtype=cv2.CV_8U)
+    chroma = cv2.GaussianBlur(np.ascontiguousarray(ycc[..., 1:]), (0, 0), p.chroma_sigma)  # 8-bit, as JPEG codes it
+    out = cv2.merge([luma, chroma])
     ok, data = cv2.imencode(".jpg", cv2.cvtColor(out, cv2.COLOR_YCrCb2BGR), [cv2.IMWRITE_JPEG_QUALITY, int(p.quality)])
     if not ok:
         raise RuntimeError("JPEG encoding of a NightSynth frame failed")
