@@ -1,7 +1,7 @@
 """NightSynth generation speed (frames/s), optionally against another checkout timed in the same run.
 
     OMP_NUM_THREADS=1 PYTHONPATH=src python benchmarks/nightsynth_speed.py [--preset default]
-        [--every 4] [--n-jobs 2] [--repeat 2] [--baseline /path/to/other/checkout/src]
+        [--every 4] [--n-jobs 2] [--repeat 2] [--baseline /path/to/other/checkout/src] [--set key=value ...]
 
 Renders every ``--every``-th planned sequence of the preset (all frames, every modality, written to
 a temporary folder exactly as ``build_benchmark`` writes them) over ``--n-jobs`` processes and
@@ -11,6 +11,8 @@ same machine load; it prints both speeds, their ratio and the load average (``os
 before and after. It also prints frames per CPU-second (user + system time of the run and its
 worker processes), which the load of other work does not change much: ``--n-jobs`` times it is the
 speed on that many otherwise idle cores. Each run is a fresh interpreter with ``OMP_NUM_THREADS=1``.
+``--set`` overrides preset fields in both trees (e.g. ``--set n_train=16 n_test=12 min_length=50
+max_length=90`` plans the same sequences, classes and lengths, in two versions of the generator).
 """
 
 from __future__ import annotations
@@ -28,13 +30,13 @@ from pathlib import Path
 THIS_SRC = Path(__file__).resolve().parents[1] / "src"
 
 
-def worker(preset: str, every: int, n_jobs: int, seed: int) -> dict[str, float]:
+def worker(preset: str, every: int, n_jobs: int, seed: int, overrides: dict[str, int]) -> dict[str, float]:
     """Render the selected sequences with whatever ``tae`` is first on ``sys.path``; frames and seconds."""
     from tae.data.generated import render_missing
     from tae.data.nightsynth import plan_sequences, render_sequence
     from tae.data.nightsynth.presets import resolve_preset
 
-    params = resolve_preset(preset)
+    params = resolve_preset(preset, **overrides)
     todo = plan_sequences(params, seed)[::every]
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
@@ -46,7 +48,7 @@ def worker(preset: str, every: int, n_jobs: int, seed: int) -> dict[str, float]:
 def timed_run(src: Path, args: argparse.Namespace) -> dict[str, float]:
     env = {**os.environ, "PYTHONPATH": str(src), "OMP_NUM_THREADS": "1"}
     command = [sys.executable, __file__, "--worker", "--preset", args.preset, "--every", str(args.every),
-               "--n-jobs", str(args.n_jobs), "--seed", str(args.seed)]
+               "--n-jobs", str(args.n_jobs), "--seed", str(args.seed), "--set", *args.set]
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     out = subprocess.run(command, env=env, check=True, capture_output=True, text=True).stdout
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -62,10 +64,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--repeat", type=int, default=2)
     parser.add_argument("--baseline", type=Path, default=None, help="the src/ folder of another checkout to compare with")
+    parser.add_argument("--set", nargs="*", default=[], help="preset fields, key=value (integers)")
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.worker:
-        print(json.dumps(worker(args.preset, args.every, args.n_jobs, args.seed)))
+        overrides = {key: int(value) for key, _, value in (item.partition("=") for item in args.set)}
+        print(json.dumps(worker(args.preset, args.every, args.n_jobs, args.seed, overrides)))
         return 0
     trees = {"this tree": THIS_SRC} | ({"baseline": args.baseline.resolve()} if args.baseline else {})
     speeds: dict[str, list[float]] = {name: [] for name in trees}

@@ -156,3 +156,42 @@ def test_tiny_luma_statistics_near_real_night(tiny):
 def test_dataset_config_keys_are_accepted(tmp_path):
     with pytest.raises(ValueError, match="nightsynth"):
         build_benchmark(tmp_path / "x", preset="tiny", name="synth", format="darksot")
+
+
+def test_default_plan_sizes_the_embedded_study():
+    """9 test sequences (one per class) of 216-270 frames, 18 train sequences of 50-90."""
+    plan = plan_sequences(resolve_preset("default"), seed=0)
+    test = [e for e in plan if e["split"] == "test"]
+    train = [e for e in plan if e["split"] == "train"]
+    assert sorted(e["category"] for e in test) == sorted(CATEGORIES) and len(train) == 18
+    assert all(216 <= e["length"] <= 270 for e in test) and all(50 <= e["length"] <= 90 for e in train)
+    assert 2000 <= sum(e["length"] for e in test) <= 2500
+    with pytest.raises(ValueError, match="train split"):
+        resolve_preset("default", train_min_length=100, train_max_length=60)
+
+
+def test_the_pilot_keeps_a_moving_target_in_view_but_lets_it_wander():
+    """A car driving straight for 10 s: it stays in view, yet leaves its frame-1 box (the static box
+    would fail), and the camera follows it (its image speed is far below its ground speed)."""
+    from tae.data.nightsynth.camera import CameraEvents, plan_camera
+    from tae.data.nightsynth.targets import make_agent
+
+    n, size = 300, (480, 270)
+    xy = np.stack([np.linspace(0.0, 120.0, n), np.zeros(n)], axis=1)  # 12 m/s
+    agent = make_agent(np.random.default_rng(0), "Car", xy, np.zeros(n))
+
+    def box_size(camera, t):
+        box = SequenceRenderer.full_box(camera, agent, t)
+        return float(np.sqrt(box[2] * box[3]))
+
+    camera = plan_camera(np.random.default_rng(1), xy, size, 25.0, box_size, CameraEvents(False, False, False, False))
+    boxes = np.array([SequenceRenderer.full_box(camera, agent, t) for t in range(n)])
+    centre = boxes[:, :2] + boxes[:, 2:] / 2
+    inside = (centre[:, 0] > 0) & (centre[:, 0] < size[0]) & (centre[:, 1] > 0) & (centre[:, 1] < size[1])
+    assert inside.all()
+    assert box_size(camera, 0) == pytest.approx(25.0, rel=0.1)
+    first = np.sqrt(boxes[0, 2] * boxes[0, 3])
+    assert np.linalg.norm(centre - centre[0], axis=1).max() > 2 * first  # it wanders off its first box
+    # 0.4 m per frame, in pixels at the look-at point (focal / slant distance)
+    ground_px_per_frame = 0.4 * camera.focal[0] * np.sin(camera.pitch[0]) / camera.position[0, 2]
+    assert np.median(np.linalg.norm(np.diff(centre, axis=0), axis=1)) < 0.5 * ground_px_per_frame
