@@ -77,8 +77,12 @@ def test_dvc_repro_produces_metrics_and_reports(tiny_study):
             leaf = json.loads((repo / "metrics" / "details" / "synth" / tracker / f"{enhancer}.json").read_text())["metrics"]
             if enhancer != "none":
                 assert "delta_auc_pp" in leaf and 0.0 <= leaf["p_auc"] <= 1.0
+    for cell in ("static/none", "kcf/high", "mosse/high"):  # the static box and the daylight rendering
+        scores = json.loads((repo / "metrics" / "ope" / "synth" / f"{cell}.json").read_text())
+        assert all(0.0 <= v <= 1.0 for v in scores.values())
     tables = (repo / "reports" / "tables.md").read_text()
     assert "KCF(+TAE)" in tables and "MOSSE(+TAE)" in tables
+    assert tables.split("\n| Static box |")[0].count("| KCF") == 0, "the static box is the first row"
     assert (repo / "reports" / "tables" / "table1.tex").read_text().startswith("% table1")
     aware = (repo / "reports" / "tables" / "table1_target_awareness.md").read_text()
     assert "| TAE |" in aware and "TAG" in aware  # metrics/train/tae.json's test-crop diagnostics
