@@ -27,8 +27,7 @@ stages:
       - ${paths.code}/src/tae/training
       - ${paths.code}/src/tae/enhancers/tae.py
       - ${paths.code}/src/tae/enhancers/highlightnet.py   # TAE's Baseline and trunk
-      - ${paths.code}/src/tae/enhancers/_dce.py
-      - ${paths.code}/src/tae/enhancers/_init.py
+      - ${paths.code}/src/tae/nn                         # checkpoints, the DCE-Net trunk, seeded init
       - ${paths.code}/src/tae/enhancers/_transformer.py
     params:
       - models.${item.model}
@@ -59,6 +58,26 @@ stages:
     outs:
       - ${paths.models}/${item.enhancer}
       - ${paths.metrics}/train/${item.enhancer}.json:
+          cache: false
+
+  train_tracker:
+    matrix:
+      tracker: ${pipeline.trained_trackers_in_use}
+    cmd: >-
+      tae train-tracker --params params.yaml dataset=${pipeline.train_benchmark} tracker=${item.tracker}
+      train_tracker.run_name=${item.tracker} train_tracker.out_dir=${paths.models}/${item.tracker}
+      train_tracker.metrics_file=${paths.metrics}/train/${item.tracker}.json
+    deps:
+      - ${paths.prepared}/${pipeline.train_benchmark}
+      - ${paths.code}/src/tae/training
+      - ${paths.code}/src/tae/trackers
+    params:
+      - train_tracker
+      - trainer
+      - seed
+    outs:
+      - ${paths.models}/${item.tracker}
+      - ${paths.metrics}/train/${item.tracker}.json:
           cache: false
 
   enhance:
@@ -94,10 +113,12 @@ stages:
     outs:
       - ${paths.data}/enhanced/${item.benchmark}/${item.enhancer}
 
+  # Trackers without weights to train (OpenCV) and those `train_tracker` trains (their checkpoint is a
+  # dependency): the same three runs each, without an enhancer, with each enhancer, and by day (`clean`).
   track_baseline:
     matrix:
       benchmark: ${pipeline.benchmarks}
-      tracker: ${pipeline.trackers}
+      tracker: ${pipeline.untrained_trackers_in_use}
     cmd: >-
       tae track --params params.yaml dataset=${item.benchmark} tracker=${item.tracker}
       enhancer=${pipeline.baseline_enhancer}
@@ -110,6 +131,24 @@ stages:
     outs:
       - ${paths.results}/${item.benchmark}/${item.tracker}/${pipeline.baseline_enhancer}
 
+  track_baseline_trained:
+    matrix:
+      benchmark: ${pipeline.benchmarks}
+      tracker: ${pipeline.trained_trackers_in_use}
+    cmd: >-
+      tae track --params params.yaml dataset=${item.benchmark} tracker=${item.tracker}
+      enhancer=${pipeline.baseline_enhancer}
+    deps:
+      - ${paths.prepared}/${item.benchmark}
+      - ${paths.models}/${item.tracker}
+      - ${paths.code}/src/tae/trackers
+    params:
+      - trackers.${item.tracker}
+      - track
+    outs:
+      - ${paths.results}/${item.benchmark}/${item.tracker}/${pipeline.baseline_enhancer}
+
+  # The reference row of every table: the frame-1 box held, once per benchmark (it reads no frames).
   track_reference:
     matrix:
       benchmark: ${pipeline.benchmarks}
@@ -125,26 +164,10 @@ stages:
     outs:
       - ${paths.results}/${item.benchmark}/${pipeline.reference_tracker}/none
 
-  track_daylight:
-    matrix:
-      benchmark: ${pipeline.daylight_in_use}
-      tracker: ${pipeline.trackers}
-    cmd: >-
-      tae track --params params.yaml dataset=${item.benchmark} tracker=${item.tracker} enhancer=none
-      track.frames=high
-    deps:
-      - ${paths.prepared}/${item.benchmark}
-      - ${paths.code}/src/tae/trackers
-    params:
-      - trackers.${item.tracker}
-      - track
-    outs:
-      - ${paths.results}/${item.benchmark}/${item.tracker}/high
-
   track:
     matrix:
       benchmark: ${pipeline.benchmarks}
-      tracker: ${pipeline.trackers}
+      tracker: ${pipeline.untrained_trackers_in_use}
       enhancer: ${pipeline.enhancers}
     cmd: >-
       tae track --params params.yaml dataset=${item.benchmark} tracker=${item.tracker}
@@ -162,6 +185,59 @@ stages:
       - track
     outs:
       - ${paths.results}/${item.benchmark}/${item.tracker}/${item.enhancer}
+
+  track_trained:
+    matrix:
+      benchmark: ${pipeline.benchmarks}
+      tracker: ${pipeline.trained_trackers_in_use}
+      enhancer: ${pipeline.enhancers}
+    cmd: >-
+      tae track --params params.yaml dataset=${item.benchmark} tracker=${item.tracker}
+      enhancer=${item.enhancer} track.label=${item.enhancer}
+    deps:
+      - ${paths.prepared}/${item.benchmark}
+      - ${paths.data}/enhanced/${item.benchmark}/${item.enhancer}
+      - ${paths.models}/${item.tracker}
+      - ${paths.code}/src/tae/trackers
+    params:
+      - trackers.${item.tracker}
+      - enhancers.${item.enhancer}
+      - track
+    outs:
+      - ${paths.results}/${item.benchmark}/${item.tracker}/${item.enhancer}
+
+  track_clean:
+    matrix:
+      benchmark: ${pipeline.clean_in_use}
+      tracker: ${pipeline.untrained_trackers_in_use}
+    cmd: >-
+      tae track --params params.yaml dataset=${item.benchmark} tracker=${item.tracker}
+      enhancer=none track.frames=high
+    deps:
+      - ${paths.prepared}/${item.benchmark}
+      - ${paths.code}/src/tae/trackers
+    params:
+      - trackers.${item.tracker}
+      - track
+    outs:
+      - ${paths.results}/${item.benchmark}/${item.tracker}/clean
+
+  track_clean_trained:
+    matrix:
+      benchmark: ${pipeline.clean_in_use}
+      tracker: ${pipeline.trained_trackers_in_use}
+    cmd: >-
+      tae track --params params.yaml dataset=${item.benchmark} tracker=${item.tracker}
+      enhancer=none track.frames=high
+    deps:
+      - ${paths.prepared}/${item.benchmark}
+      - ${paths.models}/${item.tracker}
+      - ${paths.code}/src/tae/trackers
+    params:
+      - trackers.${item.tracker}
+      - track
+    outs:
+      - ${paths.results}/${item.benchmark}/${item.tracker}/clean
 
   evaluate:
     cmd: tae evaluate --params params.yaml
@@ -195,6 +271,7 @@ stages:
       - ${paths.metrics}/train            # TAG, noise, IoU and fusion weights of the trained enhancers
       - ${paths.code}/src/tae/reporting
       - ${paths.code}/src/tae/evaluation
+      - ${paths.code}/src/tae/environment.py   # the environment named in every report
     params:
       - evaluation
       - pipeline

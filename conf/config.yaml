@@ -6,6 +6,7 @@ defaults:
   - trainer: cpu
   - train: default
   - train_enhancer: default
+  - train_tracker: default
   - export: default
   - enhancer: none
   - tracker: csrt
@@ -16,6 +17,7 @@ defaults:
   - pipeline: default
   - budget: cpu
   - launcher: basic
+  - cluster: default
   - experiment: null
   - optional local: default
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -15,7 +16,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 TINY = [
     "budget=tiny",
-    "pipeline.trackers=[kcf,mosse]",
+    "pipeline.trackers=[lpat,kcf,mosse]",
     "pipeline.enhancers=[gamma,tae]",
     "pipeline.trained_enhancers=[zero_dce_pp]",
     "report.tables=[{name: table1, layout: tracker_pairs, enhancer: tae}]",
@@ -69,26 +70,34 @@ def tiny_study(tmp_path_factory):
 
 def test_dvc_repro_produces_metrics_and_reports(tiny_study):
     repo, first, _, _ = tiny_study
-    for tracker in ("kcf", "mosse"):
-        for enhancer in ("none", "gamma", "tae"):
+    for tracker in ("lpat", "kcf", "mosse"):
+        for enhancer in ("none", "gamma", "tae", "clean"):
             scores = json.loads((repo / "metrics" / "ope" / "synth" / tracker / f"{enhancer}.json").read_text())
             assert set(scores) == {"auc", "precision", "norm_precision"}
             assert all(0.0 <= v <= 1.0 for v in scores.values())
             leaf = json.loads((repo / "metrics" / "details" / "synth" / tracker / f"{enhancer}.json").read_text())["metrics"]
             if enhancer != "none":
                 assert "delta_auc_pp" in leaf and 0.0 <= leaf["p_auc"] <= 1.0
-    for cell in ("static/none", "kcf/high", "mosse/high"):  # the static box and the daylight rendering
-        scores = json.loads((repo / "metrics" / "ope" / "synth" / f"{cell}.json").read_text())
-        assert all(0.0 <= v <= 1.0 for v in scores.values())
+    # LPAT trained inside the DAG on the daylight frames, TAE in its crops; every tracker by day
+    assert json.loads((repo / "metrics" / "train" / "lpat.json").read_text())["frames"] == "high"
+    assert json.loads((repo / "results" / "synth" / "lpat" / "tae" / "summary.json").read_text())["enhance_at"] == "crops"
+    static = json.loads((repo / "metrics" / "ope" / "synth" / "static" / "none.json").read_text())  # the frame-1 box held
+    assert set(static) == {"auc", "precision", "norm_precision"} and all(0.0 <= v <= 1.0 for v in static.values())
     tables = (repo / "reports" / "tables.md").read_text()
-    assert "KCF(+TAE)" in tables and "MOSSE(+TAE)" in tables
+    assert "KCF(+TAE)" in tables and "MOSSE(+TAE)" in tables and "LPAT(+TAE)" in tables
     assert tables.split("\n| Static box |")[0].count("| KCF") == 0, "the static box is the first row"
+    clean = (repo / "reports" / "tables" / "clean.md").read_text()
+    assert "LPAT(+daylight)" in clean and "| Static box |" in clean
     assert (repo / "reports" / "tables" / "table1.tex").read_text().startswith("% table1")
     aware = (repo / "reports" / "tables" / "table1_target_awareness.md").read_text()
     assert "| TAE |" in aware and "TAG" in aware  # metrics/train/tae.json's test-crop diagnostics
     for figure in ("trackers/success.png", "trackers/precision.png", "enhancers/success.png", "qualitative.png"):
         assert (repo / "reports" / "figures" / "synth" / figure).stat().st_size > 1000
     assert "NOT the paper" in (repo / "reports" / "results.md").read_text()
+    env = json.loads((repo / "reports" / "environment.json").read_text())
+    assert env["packages"]["torch"] and env["installed"]["numpy"] and env["lock"]["sha256"]
+    for page in ("results.md", "tables.md", "speed.md"):  # each summary names the environment it was made in
+        assert f"Python {env['python']}" in (repo / "reports" / page).read_text(), page
     assert (repo / "plots" / "synth" / "success.csv").read_text().startswith("threshold,value,series")
     assert (repo / "models" / "tae" / "best.ckpt").is_file()
 
@@ -127,13 +136,63 @@ def test_mlflow_has_every_stage_and_metric(tiny_study):
     assert len(parents) == 1, "one parent run per pipeline run"
     children = [r for r in runs if r.data.tags.get("mlflow.parentRunId") == parents[0].info.run_id]
     stages = {r.data.tags.get("dvc_stage", "").split("@")[0] for r in children}
-    assert {"train", "train_enhancer", "evaluate", "report"} <= stages, stages
+    assert {"train", "train_enhancer", "train_tracker", "evaluate", "report"} <= stages, stages
     metrics = {k for r in children for k in r.data.metrics}
-    for key in ("ope/synth/kcf/tae/auc", "ope/synth/mosse/none/norm_precision", "ope/synth/kcf/gamma/delta_auc_pp"):
-        assert key in metrics
     assert any(k.startswith("train/") for k in metrics) and any(k.startswith("val/") for k in metrics)
     tagged = [r for r in children if r.data.tags.get("enhancer") == "tae" and r.data.tags.get("tracker") == "kcf"]
     assert tagged and all(r.data.tags.get("benchmark") == "synth" and r.data.tags.get("git_sha") for r in tagged)
+    cells = {r.info.run_name: r for r in children if r.data.tags.get("dvc_stage") == "evaluate"}
+    assert sorted(cells) == [f"synth/{t}/{e}" for t in ("kcf", "mosse") for e in ("gamma", "none", "tae")]
+    for name, run in cells.items():
+        scores = json.loads((repo / "metrics" / "ope" / f"{name}.json").read_text())
+        assert {k: run.data.metrics[k] for k in scores} == scores  # the numbers `dvc metrics show` lists
+    trained = cells["synth/kcf/tae"].data
+    record = json.loads((repo / "metrics" / "train" / "tae.json").read_text())
+    assert trained.metrics["tag"] == record["test"]["tag"] and "delta_auc_pp" in trained.metrics
+    assert trained.tags["variant"] == trained.params["variant"] == "ta_mc" and trained.tags["seed"] == str(record["seed"])
+
+    # every run names its environment; the parent also holds every installed package
+    assert all(r.data.tags.get("env.torch") and r.data.tags.get("env.lock") for r in [*parents, *children])
+    from mlflow.tracking import MlflowClient
+
+    client = MlflowClient(tracking_uri=f"sqlite:///{repo}/mlflow.db")
+    assert [a.path for a in client.list_artifacts(parents[0].info.run_id)] == ["environment.json"]
+
+
+def test_the_printed_view_lists_the_cells_by_auc(tiny_study):
+    """`tae evaluate` prints the address of the saved view `study`: the cells it scored, best AUC first."""
+    from mlflow.tracking import MlflowClient
+
+    from tae.tracking import view_address
+
+    repo, first, _, _ = tiny_study
+    client = MlflowClient(tracking_uri=f"sqlite:///{repo}/mlflow.db")
+    experiment = client.get_experiment_by_name("tae")
+    assert experiment.tags["mlflow.experimentKind"] == "custom_model_development"
+    assert f"the cells side by side in `mlflow ui`: {view_address(experiment.experiment_id, 'study')}" in first.stdout
+    state = json.loads(json.loads(experiment.tags["mlflow.sharedViewState.study"])["state"])
+    found = client.search_runs([experiment.experiment_id], state["searchFilter"], order_by=["metrics.auc DESC"])
+    assert sorted(r.info.run_name for r in found) == [f"synth/{t}/{e}" for t in ("kcf", "mosse") for e in ("gamma", "none", "tae")]
+    scores = [json.loads((repo / "metrics" / "ope" / f"{r.info.run_name}.json").read_text())["auc"] for r in found]
+    assert scores == sorted(scores, reverse=True)
+
+
+@pytest.mark.skipif(shutil.which("chromium") is None, reason="no chromium on PATH (apt-get install chromium): the "
+                                                              "printed view is checked in a browser where it is")
+def test_the_printed_view_in_a_browser(tiny_study):
+    """The page a person opens from that address, in headless Chromium: every cell a row with its AUC,
+    best first (Table 3's rows and the clicks to them: tests/test_mlflow_browser.py, slow)."""
+    from test_mlflow_browser import assert_rows_by_auc, chromium, mlflow_ui  # tools/mlflow_browser.py
+
+    from tae.tracking import UI_ADDRESS
+
+    repo, first, _, _ = tiny_study
+    (address,) = re.findall(r"tae evaluate: the cells side by side in `mlflow ui`: (\S+)", first.stdout)
+    auc = {f"synth/{p.parent.name}/{p.stem}": json.loads(p.read_text())["auc"]
+           for p in (repo / "metrics" / "ope" / "synth").glob("*/*.json")}
+    with mlflow_ui(repo / "mlflow.db") as base, chromium() as page:
+        page.goto(address.replace(UI_ADDRESS, base))
+        assert_rows_by_auc(page, auc, variants=("gamma", "none", "ta_mc"))
 
 
 @pytest.mark.slow

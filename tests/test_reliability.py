@@ -1,10 +1,11 @@
 """Faults and bad inputs: each gives a clear error or a named warning, never a silent wrong result,
-a traceback of tae's own frames, or a file left behind (the catalogue of docs/reliability.md)."""
+a traceback of tae's own frames, or a file left behind (the catalogue of docs/reference/reliability.md)."""
 
 from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -19,9 +20,9 @@ import pytest
 
 from tae.data import Sequence, write_frame
 from tae.data.readers import collect_report, read_annotation, read_benchmark
-from tae.enhancers.base import CheckpointError
 from tae.errors import DataFormatError
 from tae.jobs import LOCK_NAME, OutputLocked, _alive, _listed_pids, output_lock
+from tae.nn.checkpoints import CheckpointError
 from tae.trackers.runner import TrackJob, run_tracking
 from tiny_benchmark import Sleepy, make_tiny_benchmark
 
@@ -360,12 +361,15 @@ def test_a_checkpoint_write_that_fails_leaves_the_old_file_and_no_temp(tmp_path,
     io.save_checkpoint({"state_dict": {}, "epoch": 0, "global_step": 1}, path)
     before = path.read_bytes()
 
-    def full_disk(obj, target, *args, **kwargs):
-        Path(target).write_bytes(b"PK\x03\x04 partial")
-        raise OSError(28, "No space left on device")
+    real_save = torch.save
+
+    def full_disk(obj, target, *args, **kwargs):  # torch's zip writer, on a write that fails
+        real_write = target.handle.write
+        target.handle.write = lambda data: (real_write(data[:8]), exec("raise OSError(28, 'No space left on device')"))
+        real_save(obj, target, *args, **kwargs)
 
     monkeypatch.setattr(torch, "save", full_disk)
-    with pytest.raises(OSError, match="No space left"):
+    with pytest.raises(OSError, match=r"\[Errno 28\] No space left on device: '.*last.ckpt'"):
         io.save_checkpoint({"state_dict": {}, "epoch": 1, "global_step": 2}, path)
     assert path.read_bytes() == before and list(tmp_path.iterdir()) == [path]
 
@@ -468,15 +472,21 @@ _FULL_DISK = textwrap.dedent("""
 """)
 
 
-def test_a_full_disk_leaves_no_temp_file_and_loses_no_failure(tmp_path):
+@pytest.mark.parametrize("debug", [False, True])
+def test_a_full_disk_leaves_no_temp_file_and_loses_no_failure(tmp_path, debug):
     env = {**os.environ, "PYTHONPATH": f"{SRC}{os.pathsep}{TESTS}", "OMP_NUM_THREADS": "1", "PYTHONDONTWRITEBYTECODE": "1"}
+    env.pop("HYDRA_FULL_ERROR", None)
+    env["TAE_DEBUG"] = "1" if debug else "0"
     proc = subprocess.run([sys.executable, "-c", _FULL_DISK, str(tmp_path)], env=env, capture_output=True, text=True,
                           timeout=300)
     root = tmp_path / "data" / "enhanced" / "tiny" / "gamma"
     assert proc.returncode == 1, proc.stderr[-3000:]
-    assert f"tae: cannot write {root / 'failures.log'} (File too large); the failures follow" in proc.stderr
-    assert "== seq0" in proc.stderr and "== seq1" in proc.stderr and "OSError: [Errno 27] File too large" in proc.stderr
-    assert proc.stderr.rstrip().endswith(f"tae enhance: 2 sequence(s) failed: seq0, seq1 (tracebacks printed above; "
+    tail = "the tracebacks follow" if debug else "TAE_DEBUG=1 prints the tracebacks"
+    assert f"tae: cannot write {root / 'failures.log'} (File too large); {tail}" in proc.stderr
+    for seq in ("seq0", "seq1"):  # one line per sequence, naming the file that could not be written
+        assert re.search(rf"^tae enhance: {seq}: {re.escape(str(root / seq))}/\S+: File too large$", proc.stderr, re.M)
+    assert ("OSError: [Errno 27] File too large" in proc.stderr) == debug and ("Traceback" in proc.stderr) == debug
+    assert proc.stderr.rstrip().endswith(f"tae enhance: 2 sequence(s) failed: seq0, seq1 (tracebacks not kept: "
                                          f"{root / 'failures.log'} could not be written)")
     assert root.is_dir() and not [p for p in root.rglob("*") if p.name.endswith(".tmp") or p.name == ".tae.lock"]
     assert not list(root.glob("*_time.txt"))  # nothing is marked finished
@@ -499,7 +509,7 @@ REPO = TESTS.parent
 
 
 @pytest.mark.parametrize("overrides, message", [
-    (["foo=1"], "foo=1: unknown key 'foo' at the top level (keys: dataset, datasets, "),
+    (["foo=1"], "foo=1: unknown key 'foo' at the top level (keys: cluster, dataset, datasets, "),
     (["track.nosuch=1"], "track.nosuch=1: unknown key 'nosuch' in track (keys: channel_order, device, "),
     (["budget=banana"], "budget=banana: no such option in group 'budget' (available: cpu, paper, tiny)"),
     (["enhancer=nosuch"], "enhancer=nosuch: no such option in group 'enhancer' (available: clahe, "),

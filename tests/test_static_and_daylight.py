@@ -11,8 +11,8 @@ import pytest
 from tiny_benchmark import make_tiny_benchmark
 
 from tae.evaluation import Protocol, evaluate
-from tae.reporting.grid import DAYLIGHT, Cell, compare_grid, pipeline_cells, score_cells
-from tae.reporting.report import TableSpec, build_rows, render_table, row_comparisons
+from tae.reporting.grid import CLEAN_LABEL, Cell, compare_grid, pipeline_cells, score_cells
+from tae.reporting.report import TableSpec, build_rows, render_table
 from tae.stages import track
 from tae.stages.config import compose
 from tae.trackers import make_tracker
@@ -56,39 +56,37 @@ def test_static_runs_through_the_stage_and_scores_as_its_boxes(tmp_path, bench):
 def test_a_paired_rendering_is_tracked_into_its_own_folder(tmp_path, bench):
     track.run(compose(_argv(tmp_path, "tracker=kcf")))
     outcome = track.run(compose(_argv(tmp_path, "tracker=kcf", "track.frames=high")))
-    out = tmp_path / "results" / "tiny" / "kcf" / DAYLIGHT
+    out = tmp_path / "results" / "tiny" / "kcf" / CLEAN_LABEL
     assert outcome.out_dir == out and outcome.ran == ["seq0", "seq1", "seq2"]
     timing = json.loads((out / "timing" / "seq0.json").read_text())
     assert timing["settings"]["frames"] == "high"
     assert json.loads((out / "summary.json").read_text())["frames"] == 30
     # the daylight frames are the night ones twice as bright: KCF's boxes differ from the night run's
     assert (out / "seq0.txt").read_text() != (tmp_path / "results" / "tiny" / "kcf" / "none" / "seq0.txt").read_text()
-    with pytest.raises(ValueError, match="enhance the rendering live"):
+    with pytest.raises(ValueError, match="set enhancer=none"):
         track.run(compose(_argv(tmp_path, "tracker=kcf", "enhancer=gamma", "track.frames=high")))
     with pytest.raises(ValueError, match="no 'low2' frames"):
         track.run(compose(_argv(tmp_path, "tracker=kcf", "track.frames=low2")))
 
 
-def test_pipeline_cells_and_the_day_night_table(tmp_path, bench):
+def test_pipeline_cells_and_the_static_row_of_every_table(tmp_path, bench):
     for extra in (["tracker=static"], ["tracker=kcf"], ["tracker=kcf", "track.frames=high"]):
         track.run(compose(_argv(tmp_path, *extra)))
     cells = pipeline_cells(["tiny"], ["kcf"], ["none"], "static", daylight=["tiny"])
-    assert cells == [Cell("tiny", "kcf", "none"), Cell("tiny", "kcf", DAYLIGHT), Cell("tiny", "static", "none")]
+    assert cells == [Cell("tiny", "kcf", "none"), Cell("tiny", "kcf", CLEAN_LABEL), Cell("tiny", "static", "none")]
     assert pipeline_cells(["tiny"], ["kcf"], ["none"], None) == [Cell("tiny", "kcf", "none")]
     scored = score_cells({"tiny": bench}, tmp_path / "results", cells, Protocol.preset("v4r"), n_bootstrap=50)
     comparisons = compare_grid(scored, "none")
-    assert set(comparisons) == {Cell("tiny", "kcf", DAYLIGHT)}  # daylight minus night; the static box has no baseline
+    assert set(comparisons) == {Cell("tiny", "kcf", CLEAN_LABEL)}  # daylight minus night; the static box has no baseline
+    night, day = scored[Cell("tiny", "kcf", "none")], scored[Cell("tiny", "kcf", CLEAN_LABEL)]
+    assert comparisons[Cell("tiny", "kcf", CLEAN_LABEL)].baseline is night
     labels = {"kcf": "KCF", "static": "Static box"}
-    spec = TableSpec.from_config({"name": "day_night", "layout": "day_night"})
-    rows = build_rows(spec, ["tiny"], ["kcf"], "none", {}, labels, reference="static")
-    assert [(r.label, r.baseline) for r in rows] == [("Static box", None), ("KCF (day)", None), ("KCF (night)", "KCF (day)")]
-    compared = row_comparisons(rows, scored, comparisons)
-    night, day = scored[Cell("tiny", "kcf", "none")], scored[Cell("tiny", "kcf", DAYLIGHT)]
-    assert compared[Cell("tiny", "kcf", "none")].baseline is day and compared[Cell("tiny", "kcf", "none")].result is night
-    table = render_table(spec, rows, scored, "markdown")
+    clean = TableSpec.from_config({"name": "clean", "layout": "tracker_pairs", "enhancer": CLEAN_LABEL})
+    rows = build_rows(clean, ["tiny"], ["kcf"], "none", {CLEAN_LABEL: "daylight"}, labels, reference="static")
+    assert [(r.label, r.baseline) for r in rows] == [("Static box", None), ("KCF", None), ("KCF(+daylight)", "KCF")]
+    table = render_table(clean, rows, scored, "markdown")
     assert table.splitlines()[4].startswith("| Static box |")
-    pairs = build_rows(TableSpec.from_config({"name": "t1", "layout": "tracker_pairs", "enhancer": "gamma"}),
-                       ["tiny"], ["kcf"], "none", {}, labels, reference="static")
-    assert [r.label for r in pairs] == ["Static box", "KCF", "KCF(+gamma)"]
-    with pytest.raises(ValueError, match="layout must be one of"):
-        TableSpec.from_config({"name": "x", "layout": "columns"})
+    ranked = build_rows(TableSpec.from_config({"name": "t2", "layout": "enhancer_rows", "tracker": "kcf",
+                                               "enhancers": ["gamma"]}), ["tiny"], ["kcf"], "none", {}, labels,
+                        reference="static")
+    assert [r.label for r in ranked][0] == "Static box"

@@ -82,7 +82,8 @@ class Sequence:
             return self
         if modality not in self.extra_frames:
             have = ", ".join(sorted(self.extra_frames)) or "none"
-            raise ConfigError(f"sequence {self.name} has no {modality!r} frames (it has: {have})")
+            raise ConfigError(f"sequence {self.name} has no {modality!r} frames (it has: {have}); only NightSynth "
+                              "renders its scenes more than once (high: by day, low2: a second night exposure)")
         return replace(self, frames=self.extra_frames[modality], extra_frames={})
 
     def iter_frames(self) -> Iterator[np.ndarray]:

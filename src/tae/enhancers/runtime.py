@@ -89,7 +89,7 @@ def _source_files(enhancer: Enhancer) -> list[Path]:
         for cls in type(module).__mro__:
             if cls.__module__.startswith("tae."):
                 files.add(Path(inspect.getfile(cls)))
-    from tae.models import export
+    from tae.enhancers import export
 
     files.add(Path(inspect.getfile(export)))
     return sorted(files)
@@ -155,7 +155,7 @@ class OnnxSessions:
         threads = self.intra_op_threads(threads)
         key, sessions = (height, width), self.sessions(threads)
         if key not in sessions:
-            from tae.models.export import export_onnx
+            from tae.enhancers.export import export_onnx
 
             path = self.path(height, width)
             if not path.is_file():
@@ -213,7 +213,7 @@ class EnhancerRuntime:
     ``threads`` is the intra-op thread count (default ``torch.get_num_threads()``). With
     ``tune_threads`` and more than 1 thread on the CPU, each input size also tries 1 thread and
     keeps whichever is faster (:class:`SizeChoice`): many small ops pay a thread wake-up each,
-    so on a small input, or beside another busy process, 1 thread can beat 2 (``docs/enhancers.md``).
+    so on a small input, or beside another busy process, 1 thread can beat 2 (``docs/reference/runtimes.md``).
     """
 
     def __init__(self, enhancer: Enhancer, runtime: Runtime = "torch", cache_dir: str | Path | None = None,

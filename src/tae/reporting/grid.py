@@ -11,6 +11,20 @@ from tae.data import Benchmark, load_index
 from tae.evaluation import Comparison, OPEResult, Protocol, compare, evaluate_folder
 
 
+DAYLIGHT_FRAMES = "high"
+"""NightSynth's daylight rendering of its frames (``track.frames=high``)."""
+CLEAN_LABEL = "clean"
+"""The enhancer folder of a tracker's results on the daylight rendering: the `clean` row."""
+REFERENCE_ENHANCER = "none"
+"""The reference tracker (the static box) reads no frames: it runs without enhancer only."""
+
+
+def rendering_label(frames: str) -> str:
+    """The enhancer folder of a tracker run on a benchmark's ``frames`` rendering (``track.frames``,
+    enhancer none): ``clean`` for the daylight one, else the rendering's own name (``low2``)."""
+    return CLEAN_LABEL if frames == DAYLIGHT_FRAMES else frames
+
+
 @dataclass(frozen=True, order=True)
 class Cell:
     """One result folder ``results/<benchmark>/<tracker>/<enhancer>``."""
@@ -29,12 +43,6 @@ def load_benchmarks(prepared: str | Path, names: Iterable[str]) -> dict[str, Ben
     return {name: load_index(Path(prepared) / name / "index.json") for name in names}
 
 
-DAYLIGHT = "high"
-"""The enhancer-axis label of a tracker run on a benchmark's paired daylight rendering (``track.frames=high``)."""
-REFERENCE_ENHANCER = "none"
-"""The reference tracker (the static box) reads no frames: it runs without enhancer only."""
-
-
 def pipeline_cells(
     benchmarks: Iterable[str], trackers: Iterable[str], enhancers: Iterable[str], reference_tracker: str | None = None,
     daylight: Iterable[str] = (),
@@ -44,7 +52,7 @@ def pipeline_cells(
     daylight rendering of each benchmark in ``daylight``."""
     benchmarks, trackers, daylight = list(benchmarks), list(trackers), set(daylight)
     cells = [Cell(b, t, e) for b in benchmarks for t in trackers for e in enhancers]
-    cells += [Cell(b, t, DAYLIGHT) for b in benchmarks if b in daylight for t in trackers]
+    cells += [Cell(b, t, CLEAN_LABEL) for b in benchmarks if b in daylight for t in trackers]
     if reference_tracker:
         cells += [Cell(b, reference_tracker, REFERENCE_ENHANCER) for b in benchmarks]
     return cells

@@ -1,14 +1,14 @@
 """The paper's tables (1–4 layouts), their significance companions, and the speed table.
 
-A table is described by a plain spec (from config), so every table is one of three layouts:
+A table is described by a plain spec (from config), so every paper table is one of two layouts:
 
 * ``tracker_pairs`` (Table 1): for each tracker, a row without and a row with ``enhancer``, the Δ
   of the second against the first, one column block per benchmark;
 * ``enhancer_rows`` (Tables 2–4): one ``tracker``; a baseline row (the tracker alone) and one
-  ``+<enhancer>`` row per enhancer (or per TAE variant), each compared with the baseline;
-* ``day_night``: for each tracker, a row on the daylight rendering and a row on the night frames
-  (no enhancer), the Δ of night against day: what the night costs it (benchmarks with a daylight
-  rendering only).
+  ``+<enhancer>`` row per enhancer (or per TAE variant), each compared with the baseline.
+
+What night costs each tracker is a ``tracker_pairs`` table whose enhancer is ``clean`` (the tracker
+on the daylight rendering of the same frames, compared with the night frames).
 
 Every layout starts with the reference tracker's row (the static frame-1 box), so a reader sees at
 once what each tracker adds over doing nothing.
@@ -26,12 +26,11 @@ from typing import Any
 
 import numpy as np
 
-from tae.evaluation import Comparison, OPEResult, compare
+from tae.evaluation import Comparison, OPEResult
 from tae.evaluation.tables import TableRow, paper_table
-from tae.reporting.grid import DAYLIGHT, REFERENCE_ENHANCER, Cell
+from tae.reporting.grid import REFERENCE_ENHANCER, Cell
 
 METRIC_NAMES = {"auc": "AUC", "precision": "P", "norm_precision": "NormP."}
-LAYOUTS = ("tracker_pairs", "enhancer_rows", "day_night")
 
 
 @dataclass(frozen=True)
@@ -59,8 +58,8 @@ class TableSpec:
             if key in data and data[key] is not None:
                 data[key] = tuple(data[key])
         data["row_labels"] = dict(data.get("row_labels") or {})
-        if data.get("layout") not in LAYOUTS:
-            raise ValueError(f"report table {data.get('name')!r}: layout must be one of {', '.join(LAYOUTS)}, "
+        if data.get("layout") not in ("tracker_pairs", "enhancer_rows"):
+            raise ValueError(f"report table {data.get('name')!r}: layout must be tracker_pairs or enhancer_rows, "
                              f"got {data.get('layout')!r}")
         return cls(**data)
 
@@ -101,12 +100,6 @@ def build_rows(spec: TableSpec, benchmarks: Sequence[str], trackers: Sequence[st
             rows.append(BuiltRow(base, cells(tracker, baseline), None))
             rows.append(BuiltRow(f"{base}(+{name(spec.enhancer)})", cells(tracker, spec.enhancer), base))
         return rows
-    if spec.layout == "day_night":
-        for tracker in spec.trackers or trackers:
-            day = f"{tname(tracker)} (day)"
-            rows.append(BuiltRow(day, cells(tracker, DAYLIGHT), None))
-            rows.append(BuiltRow(f"{tname(tracker)} (night)", cells(tracker, baseline), day if spec.deltas else None))
-        return rows
     tracker = spec.tracker or trackers[0]
     base = tname(tracker)
     if spec.include_baseline:
@@ -115,24 +108,6 @@ def build_rows(spec: TableSpec, benchmarks: Sequence[str], trackers: Sequence[st
         label = name(enhancer) if not spec.include_baseline else f"+{name(enhancer)}"
         rows.append(BuiltRow(label, cells(tracker, enhancer), base if spec.include_baseline and spec.deltas else None))
     return rows
-
-
-def row_comparisons(rows: Sequence[BuiltRow], scored: Mapping[Cell, OPEResult], comparisons: Mapping[Cell, Comparison],
-                    n_bootstrap: int | None = None, seed: int | None = None) -> dict[Cell, Comparison]:
-    """Each compared row's cells against the same benchmark's cell of its baseline row (paired
-    bootstrap), taken from ``comparisons`` where that is the comparison made there (the cell against
-    the baseline enhancer's) and computed otherwise."""
-    by_label = {row.label: row for row in rows}
-    out: dict[Cell, Comparison] = {}
-    for row in rows:
-        if row.baseline is None:
-            continue
-        for bench, cell in row.cells.items():
-            base = by_label[row.baseline].cells[bench]
-            known = comparisons.get(cell)
-            reuse = known is not None and known.baseline is scored[base]
-            out[cell] = known if reuse else compare(scored[cell], scored[base], n_bootstrap=n_bootstrap, seed=seed)
-    return out
 
 
 def render_table(spec: TableSpec, rows: Sequence[BuiltRow], scored: Mapping[Cell, OPEResult], fmt: str) -> str:
@@ -214,18 +189,31 @@ TARGET_AWARENESS_COLUMNS = (
 )
 
 
+def read_training_record(metrics_root: Path, enhancer: str) -> dict[str, Any] | None:
+    """What ``tae train`` / ``tae train-enhancer`` wrote to ``metrics_root/<enhancer>.json`` (its run,
+    variant, seed and scores); None where the pipeline did not train ``enhancer``."""
+    path = Path(metrics_root) / f"{enhancer}.json"
+    if not path.is_file():
+        return None
+    try:
+        record = json.loads(path.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path}: not a training metrics file of tae train ({exc})") from exc
+    if not isinstance(record, dict):
+        raise ValueError(f"{path}: not a training metrics file of tae train (expected a JSON object)")
+    return record
+
+
 def read_target_awareness(metrics_root: Path, enhancers: Sequence[str], split: str = "test") -> dict[str, dict[str, float]]:
     """The training diagnostics (the ``<split>`` block of ``tae train``'s ``metrics_root/<enhancer>.json``)
     of each enhancer that has them, with ``weight_max`` = the largest ``weight_max_*``."""
     out: dict[str, dict[str, float]] = {}
     for enhancer in enhancers:
-        path = metrics_root / f"{enhancer}.json"
-        if not path.is_file():
-            continue
-        try:
-            block = json.loads(path.read_text(encoding="utf-8")).get(split) or {}
-        except (json.JSONDecodeError, AttributeError) as exc:
-            raise ValueError(f"{path}: not a training metrics file of tae train ({exc})") from exc
+        record = read_training_record(metrics_root, enhancer)
+        block = (record or {}).get(split) or {}
+        if not isinstance(block, dict):
+            raise ValueError(f"{Path(metrics_root) / f'{enhancer}.json'}: not a training metrics file of tae train "
+                             f"({split!r} is not an object)")
         values = {k: float(v) for k, v in block.items() if isinstance(v, (int, float))}
         if "tag" not in values:
             continue
@@ -240,7 +228,7 @@ def target_awareness_table(spec: TableSpec, rows: Sequence[BuiltRow], labels: Ma
                            diagnostics: Mapping[str, Mapping[str, float]], fmt: str) -> str:
     """Companion table of a table's trained enhancers, one row each in table order: target-aware
     gain, background noise amplification, objectness IoU and fusion weights on the test-split crops
-    (``docs/tae.md``)."""
+    (``docs/explanation/tae-design.md``)."""
     listed = list(dict.fromkeys(c.enhancer for r in rows for c in r.cells.values() if c.enhancer in diagnostics))
     if not listed:
         return ""

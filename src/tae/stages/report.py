@@ -1,4 +1,5 @@
-"""Write reports/: the paper's tables, significance companions, Fig. 3/4 style figures, speed table."""
+"""Write reports/: the paper's tables, significance companions, Fig. 3/4 style figures, speed table,
+and the environment they were made in (``environment.json``, named in every summary page)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,8 @@ from pathlib import Path
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from tae.data.index import write_text_atomic
+from tae import environment
+from tae.data.index import write_json_atomic, write_text_atomic
 from tae.evaluation.plots import plot_attribute_grid, plot_success_precision
 from tae.reporting.grid import REFERENCE_ENHANCER, Cell
 from tae.reporting.qualitative import qualitative_strip, tracks_for
@@ -18,14 +20,13 @@ from tae.reporting.report import (
     qualitative_choice,
     read_target_awareness,
     render_table,
-    row_comparisons,
     significance_table,
     speed_markdown,
     speed_rows,
     table_csv,
     target_awareness_table,
 )
-from tae.stages.config import stage_main
+from tae.stages.command import stage_main
 from tae.stages.evaluate import score_pipeline
 from tae.tracking import stage_run
 
@@ -60,29 +61,28 @@ def run(cfg: DictConfig) -> Path:
     labels = dict(report.get("labels") or {})
     tracker_labels = dict(report.get("tracker_labels") or {})
     reference = pipeline.get("reference_tracker")
-    daylight = list(pipeline.get("daylight_in_use") or ())
+    by_day = list(pipeline.get("clean_in_use") or ())
     md_parts, tex_parts = [], []
-    for raw in report.tables:
-        spec = TableSpec.from_config(OmegaConf.to_container(raw, resolve=True))
-        default_benchmarks = daylight if spec.layout == "day_night" else list(pipeline.benchmarks)
-        table_benchmarks = list(spec.benchmarks or default_benchmarks)
-        if not table_benchmarks:  # a day/night table in a study without a daylight rendering
-            continue
-        rows = build_rows(spec, table_benchmarks, list(pipeline.trackers), baseline, labels, tracker_labels, reference)
+    specs = [OmegaConf.to_container(raw, resolve=True) for raw in report.tables]
+    if report.get("clean_table") and by_day:  # what night costs each tracker, where a daylight rendering exists
+        specs.append({**OmegaConf.to_container(report.clean_table, resolve=True), "benchmarks": by_day})
+    for raw in specs:
+        spec = TableSpec.from_config(raw)
+        rows = build_rows(spec, list(spec.benchmarks or pipeline.benchmarks), list(pipeline.trackers), baseline,
+                          labels, tracker_labels, reference)
         missing = sorted({c.key for r in rows for c in r.cells.values() if c not in scored})
         if missing:
             raise ValueError(f"report table {spec.name!r} needs results that the pipeline does not produce: "
                              f"{', '.join(missing)} (add them to pipeline.trackers / pipeline.enhancers)")
         md, tex = render_table(spec, rows, scored, "markdown"), render_table(spec, rows, scored, "latex")
-        compared = row_comparisons(rows, scored, comparisons)
         write_text_atomic(out / "tables" / f"{spec.name}.md", md)
         write_text_atomic(out / "tables" / f"{spec.name}.tex", tex)
-        write_text_atomic(out / "tables" / f"{spec.name}.csv", table_csv(rows, scored, compared, spec.metrics))
-        sig_md = significance_table(rows, compared, spec.metrics, "markdown")
+        write_text_atomic(out / "tables" / f"{spec.name}.csv", table_csv(rows, scored, comparisons, spec.metrics))
+        sig_md = significance_table(rows, comparisons, spec.metrics, "markdown")
         if sig_md:
             write_text_atomic(out / "tables" / f"{spec.name}_significance.md", sig_md)
             write_text_atomic(out / "tables" / f"{spec.name}_significance.tex",
-                              significance_table(rows, compared, spec.metrics, "latex"))
+                              significance_table(rows, comparisons, spec.metrics, "latex"))
         diagnostics = read_target_awareness(Path(cfg.paths.metrics) / "train",
                                             sorted({c.enhancer for r in rows for c in r.cells.values()}))
         aware_md = target_awareness_table(spec, rows, labels, diagnostics, "markdown")
@@ -92,7 +92,10 @@ def run(cfg: DictConfig) -> Path:
                               target_awareness_table(spec, rows, labels, diagnostics, "latex"))
         md_parts += [md, sig_md, aware_md]
         tex_parts.append(tex)
-    write_text_atomic(out / "tables.md", "\n".join(p for p in md_parts if p))
+    env = environment.current()
+    write_json_atomic(out / "environment.json", env)
+    env_note = f"Environment: {environment.summary(env)}. Every installed package: `environment.json`.\n"
+    write_text_atomic(out / "tables.md", "\n".join([*(p for p in md_parts if p), env_note]))
     write_text_atomic(out / "tables.tex", "\n".join(tex_parts))
 
     figures = report.figures
@@ -129,8 +132,8 @@ def run(cfg: DictConfig) -> Path:
         rows = speed_rows(Path(cfg.paths.data) / "enhanced", Path(cfg.paths.results), str(bench), enhancers,
                           list(pipeline.trackers), params)
         speed_parts.append(f"**Speed on {bench}**\n\n" + speed_markdown(rows, list(pipeline.trackers)))
-    write_text_atomic(out / "speed.md", "\n".join(speed_parts))
-    write_text_atomic(out / "results.md", _results_summary(cfg, md_parts, speed_parts))
+    write_text_atomic(out / "speed.md", "\n".join([*speed_parts, env_note]))
+    write_text_atomic(out / "results.md", _results_summary(cfg, md_parts, speed_parts, env_note))
     if cfg.get("mlflow", {}).get("enabled", True):
         _log_report(report, out, started)
     print(f"tae report: wrote {out}")
@@ -150,12 +153,12 @@ def _boxes(scored, cell: Cell, cfg: DictConfig, sequence: str) -> np.ndarray:
     return read_boxes(path, tuple(scored[cell].protocol.delimiters))
 
 
-def _results_summary(cfg: DictConfig, tables: list[str], speed: list[str]) -> str:
+def _results_summary(cfg: DictConfig, tables: list[str], speed: list[str], env_note: str) -> str:
     figures = [f"![{b} success plots](figures/{b}/trackers/success.png)" for b in cfg.pipeline.benchmarks]
     figures += [f"![{b} qualitative](figures/{b}/qualitative.png)" for b in cfg.pipeline.benchmarks]
     note = ("Scores on NightSynth, the embedded procedural benchmark: they show the pipeline working end to end "
             "and are NOT the paper's DarkSOT/UAVDark135 numbers.")
-    return "\n\n".join([note, *[t for t in tables if t], *speed, *figures]) + "\n"
+    return "\n\n".join([note, *[t for t in tables if t], *speed, *figures, env_note])
 
 
 def main(argv: list[str]) -> int:

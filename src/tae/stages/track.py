@@ -21,7 +21,8 @@ from tae.stages._runtime import (
     raise_failures,
     split_sequences,
 )
-from tae.stages.config import stage_main
+from tae.reporting.grid import rendering_label
+from tae.stages.command import stage_main
 from tae.trackers.runner import TrackJob, TrackOutcome, run_tracking
 
 MODES = ("offline", "online", "auto")
@@ -30,10 +31,10 @@ EXAMPLES = (
     "tae track tracker=kcf enhancer=none  # the plain tracker on the prepared NightSynth",
     "tae track tracker=csrt enhancer=gamma  # reads the frames `tae enhance enhancer=gamma` wrote",
     "tae track tracker=csrt enhancer=tae track.mode=online track.enhance_at=crops",
+    "tae track tracker=lpat enhancer=none track.frames=high  # NightSynth by day: results/synth/lpat/clean",
     "tae track tracker=csrt enhancer=tae track.mode=online track.enhance_at=search_region track.runtime=auto",
     "tae track -m tracker=kcf,csrt,mosse enhancer=none track.n_jobs=2",
     "tae track --params params.yaml dataset=synth tracker=csrt enhancer=tae track.label=tae",
-    "tae track tracker=csrt enhancer=none track.frames=high  # NightSynth's daylight rendering -> .../csrt/high",
 )
 
 
@@ -43,17 +44,20 @@ def run(cfg: DictConfig) -> TrackOutcome:
     if stage.mode not in MODES:
         raise ConfigError(f"track.mode must be one of {', '.join(MODES)}, got {stage.mode!r}")
     benchmark = load_benchmark(cfg)
-    rendering = stage.get("frames")
-    sequences = [s.rendering(rendering) for s in split_sequences(benchmark, stage.split, stage.get("sequences"))]
+    sequences = split_sequences(benchmark, stage.split, stage.get("sequences"))
+    frames = str(stage.get("frames") or "low")
+    if frames != "low":
+        if cfg.enhancer.get("name") != "none":
+            raise ConfigError(f"track.frames={frames} tracks a benchmark's {frames!r} rendering as it is: "
+                              "set enhancer=none (enhancers act on the night frames)")
+        sequences = [seq.rendering(frames) for seq in sequences]
     make_tracker = factory(cfg.tracker)
     probe = make_tracker()  # fails fast on bad options; gives the label and hooks
     make_enhancer = factory(cfg.enhancer)
     # `none` is told from the config, as `tae enhance` tells it: only the online mode builds the
     # enhancer here (offline reads its frames from disk, and needs no torch for them).
     identity = cfg.enhancer.get("name") == "none"
-    label = enhancer_label(cfg, stage)
-    if rendering and not stage.get("label"):  # never the folder of the benchmark's own frames
-        label = str(rendering) if identity else f"{label}_{rendering}"
+    label = enhancer_label(cfg, stage) if frames == "low" else str(stage.get("label") or rendering_label(frames))
     if not probe.reads_frames:
         if not identity:
             raise ConfigError(f"tracker {probe.name!r} reads no frames (it replays stored results or holds the "
@@ -66,9 +70,6 @@ def run(cfg: DictConfig) -> TrackOutcome:
     enhance_at = str(stage.enhance_at)
     if enhance_at == "auto":
         enhance_at = "crops" if "crops" in probe.enhancer_hooks else "frame"
-    if rendering and mode == "offline":
-        raise ConfigError(f"track.frames={rendering}: the enhance stage enhanced the benchmark's own frames; "
-                          "enhance the rendering live (track.mode=online) or track it with enhancer=none")
     if mode == "online":
         if enhance_at not in probe.enhancer_hooks:
             raise ConfigError(f"tracker {probe.name!r} has no {enhance_at!r} hook (offers: {', '.join(probe.enhancer_hooks)})")
@@ -79,7 +80,7 @@ def run(cfg: DictConfig) -> TrackOutcome:
         runtime, onnx_cache = "torch", None
     out_dir = Path(cfg.paths.results) / benchmark.name / probe.label / label
     root = enhanced_root(cfg, benchmark, label)
-    settings = {"tracker": OmegaConf.to_container(cfg.tracker, resolve=True), "mode": mode}
+    settings = {"tracker": OmegaConf.to_container(cfg.tracker, resolve=True), "mode": mode, "frames": frames}
     region = OmegaConf.to_container(stage.search_region, resolve=True) if enhance_at == "search_region" else None
     if mode == "online":
         settings.update(enhancer_settings(cfg, stage), enhance_at=enhance_at)
@@ -98,9 +99,7 @@ def run(cfg: DictConfig) -> TrackOutcome:
             str(stage.device), stage.channel_order, offline_s, mode, region, runtime, onnx_cache, settings,
             tune_threads=stage.get("torch_threads") is None,
         ))
-    if rendering:
-        settings["frames"] = str(rendering)
-    meta = {"benchmark": benchmark.name, "tracker": probe.label, "enhancer": label, "mode": mode, "frames": rendering,
+    meta = {"benchmark": benchmark.name, "tracker": probe.label, "enhancer": label, "mode": mode,
             "enhance_at": enhance_at if mode == "online" else None, "channel_order": stage.channel_order,
             "device": str(stage.device), "runtime": runtime if mode == "online" else None, "n_jobs": int(stage.n_jobs), "split": stage.split,
             "deterministic": probe.deterministic}
@@ -111,19 +110,20 @@ def run(cfg: DictConfig) -> TrackOutcome:
         outcome = run_tracking(jobs, out_dir, meta, int(stage.n_jobs), stage.get("torch_threads"), bool(stage.force),
                                bool(stage.isolate))
         summary = outcome.summary
-        if run:
+        if run and summary:
             prefix = f"track/{benchmark.name}/{probe.label}/{label}"
             run.log_metrics({f"{prefix}/fps_tracker": summary["fps_tracker"], f"{prefix}/fps_total": summary["fps_total"],
                              f"{prefix}/frames": summary["frames"], f"{prefix}/failed": len(outcome.failures)})
             run.log_artifact(out_dir / "summary.json")
-    fps = ", ".join(f"{key} {summary[key]:.1f}" for key in ("fps_tracker", "fps_total") if summary[key] is not None)
+    fps = ", ".join(f"{key} {summary[key]:.1f}" for key in ("fps_tracker", "fps_total") if summary.get(key) is not None)
     print(f"tae track: {len(outcome.ran)} run, {len(outcome.skipped)} already finished, "
           f"{len(outcome.failures)} failed -> {out_dir}" + (f"; {fps}" if fps else ""))
-    conventions = Counter(r["first_frame"] for r in summary["reports"].values() if "first_frame" in r)
+    conventions = Counter(r["first_frame"] for r in summary.get("reports", {}).values() if "first_frame" in r)
     if conventions:
         print("tae track: first-frame convention of the imported files: "
               + ", ".join(f"{name} x{count}" for name, count in sorted(conventions.items())))
-    raise_failures(outcome.failures, out_dir / "failures.log", outcome.failure_log_written)
+    raise_failures(outcome.failures, out_dir / "failures.log", outcome.failure_log_written, outcome.reasons,
+                   [outcome.summary_error] if outcome.summary_error else [])
     return outcome
 
 

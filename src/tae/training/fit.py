@@ -1,4 +1,4 @@
-"""``fit``: train an enhancer with Lightning, MLflow logging, fixed-path checkpoints and resume.
+"""``fit``: train an enhancer or a tracker with Lightning, MLflow logging, fixed-path checkpoints and resume.
 
 Outputs under ``out_dir``: ``last.ckpt`` (end of the latest epoch; the final model),
 ``best.ckpt`` (lowest monitored loss), both written atomically beside their final name
@@ -19,17 +19,14 @@ from pathlib import Path
 from typing import Any
 
 import lightning as L
-import torch
 from lightning.pytorch.callbacks import ModelCheckpoint
 from lightning.fabric.utilities.logger import _convert_params, _flatten_dict
 from lightning.pytorch.loggers import MLFlowLogger
-from lightning.pytorch.utilities import rank_zero_only
+from lightning.pytorch.utilities import rank_zero_info, rank_zero_only
 
 from tae.data.index import write_text_atomic
-from tae.training.callbacks import ImageGridLogger
-from tae.training.checkpoints import AtomicCheckpointIO
+from tae.training.checkpoints import AtomicCheckpointIO, check_resume, read_training_checkpoint
 from tae.training.data import SampleDataModule
-from tae.training.module import EnhancerModule
 
 RUN_ID_FILE = "mlflow_run_id"
 
@@ -72,7 +69,20 @@ class ResumableMLFlowLogger(MLFlowLogger):
         new = {k: v for k, v in flat.items() if k not in existing}
         if new:
             super().log_hyperparams(new)
-        for key, value in flat.items():
+        self._tag_changes(existing, flat)
+
+    @rank_zero_only
+    def log_resumed_tags(self, tags: dict[str, str]) -> None:
+        """On a resumed run (which keeps the tags it was created with): set the tags it lacks, and
+        a changed one (``env.torch`` after an upgrade) as ``resumed/<tag>``."""
+        existing = self.experiment.get_run(self.run_id).data.tags
+        for key, value in tags.items():
+            if key not in existing:
+                self.experiment.set_tag(self.run_id, key, value)
+        self._tag_changes(existing, tags)
+
+    def _tag_changes(self, existing: dict[str, str], values: dict[str, str]) -> None:
+        for key, value in values.items():
             if key in existing and existing[key] != value:
                 self.experiment.set_tag(self.run_id, f"resumed/{key}", value)
 
@@ -83,9 +93,12 @@ def _logger(cfg: MlflowConfig, out_dir: Path, resume: bool) -> MLFlowLogger:
     ensure_experiment(cfg.experiment, uri=cfg.uri, root=cfg.artifact_root)
     id_file = out_dir / RUN_ID_FILE
     run_id = id_file.read_text().strip() if resume and id_file.is_file() else None
-    return ResumableMLFlowLogger(
+    logger = ResumableMLFlowLogger(
         experiment_name=cfg.experiment, run_name=cfg.run_name, tracking_uri=cfg.uri, tags=cfg.tags or None, run_id=run_id
     )
+    if run_id is not None and cfg.tags:
+        logger.log_resumed_tags(cfg.tags)
+    return logger
 
 
 class RunIdRecorder(L.Callback):
@@ -113,7 +126,7 @@ warnings.filterwarnings("ignore", message=r"`isinstance\(treespec, LeafSpec\)` i
 
 
 def fit(
-    module: EnhancerModule,
+    module: L.LightningModule,
     datamodule: SampleDataModule,
     out_dir: str | Path,
     *,
@@ -124,11 +137,17 @@ def fit(
     mlflow: MlflowConfig | None = None,
     grid_samples: int = 4,
     callbacks: Sequence[L.Callback] = (),
+    setting_names: dict[str, str] | None = None,
 ) -> dict[str, Any]:
     """Train ``module`` on ``datamodule`` for ``epochs``; return the final metrics (nested).
 
+    ``module`` is an ``EnhancerModule`` or a ``TrackerModule``: it gives ``param_count`` and
+    ``image_logger(dataset, n)`` (the per-epoch MLflow image grid, or None).
+
     ``trainer_options`` go to ``lightning.Trainer`` (accelerator, devices, strategy, precision,
     num_nodes, limit_*_batches, log_every_n_steps, ...). ``callbacks`` are extra callbacks.
+    ``resume`` refuses a ``last.ckpt`` whose settings the module's contradict
+    (``tae.training.checkpoints.check_resume``; ``setting_names`` names its hparams' config keys).
     """
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -152,9 +171,9 @@ def fit(
         loggers.append(logger)
         all_callbacks.append(RunIdRecorder(out_dir / RUN_ID_FILE, logger.run_id))
         grid_set = datamodule.val_set if has_val else datamodule.train_set
-        n = min(grid_samples, len(grid_set))
-        if n:
-            all_callbacks.append(ImageGridLogger(torch.stack([grid_set[i]["low"] for i in range(n)])))
+        grid = module.image_logger(grid_set, min(grid_samples, len(grid_set)))
+        if grid is not None:
+            all_callbacks.append(grid)
     options = {"log_every_n_steps": 1, "deterministic": True, "enable_model_summary": False, **(trainer_options or {})}
     shapes = {key: tuple(value.shape) for key, value in module.state_dict().items()}
     trainer = L.Trainer(
@@ -169,12 +188,18 @@ def fit(
     )
     last = out_dir / "last.ckpt"
     ckpt_path = str(last) if resume and last.is_file() else None
+    if ckpt_path:
+        # settings first: they name the key; another model's weights are then refused by AtomicCheckpointIO
+        check_resume(last, read_training_checkpoint(last), module.hparams, epochs,
+                     int(options.get("max_steps", -1) or -1), names=setting_names)
+    elif resume:
+        rank_zero_info(f"resume=true: no {last} yet; training from the start")
     trainer.fit(module, datamodule=datamodule, ckpt_path=ckpt_path, weights_only=True)
     metrics = {k: float(v) for k, v in trainer.callback_metrics.items() if k.split("/")[0] in ("train", "val")}
     result = nest(metrics)
     result["epochs"] = trainer.current_epoch
     result["global_step"] = trainer.global_step
-    result["params"] = module.enhancer.param_count
+    result["params"] = module.param_count
     if checkpoint.best_model_score is not None:
         result["best"] = {monitor: float(checkpoint.best_model_score)}
     return result

@@ -55,8 +55,8 @@ class Preset:
 PRESETS: dict[str, Preset] = {
     # Unit tests: seconds.
     "tiny": Preset(n_train=2, n_test=2, min_length=20, max_length=20, width=256, height=144, texture_size=768),
-    # The embedded pipeline (see docs/nightsynth.md): 9 test sequences of 216-270 frames (UAVDark135's
-    # shortest is 216), 18 train sequences of 50-90, at 480x270.
+    # The embedded pipeline (see docs/reference/nightsynth.md): 9 test sequences of 216-270 frames
+    # (UAVDark135's shortest is 216), 18 train sequences of 50-90, at 480x270.
     "default": Preset(n_train=18, n_test=9, min_length=216, max_length=270, train_min_length=50, train_max_length=90,
                       width=480, height=270, texture_size=1280),
     # DarkSOT's size and class mix (192/76) at 1280x720, with longer sequences and JPEG frames.
