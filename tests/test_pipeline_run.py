@@ -21,6 +21,9 @@ TINY = [
     "pipeline.trained_enhancers=[zero_dce_pp]",
     "report.tables=[{name: table1, layout: tracker_pairs, enhancer: tae}]",
 ]
+# The cells TINY scores: each tracker with each enhancer and by day (clean), and the static box.
+CELLS = sorted([*(f"synth/{t}/{e}" for t in ("lpat", "kcf", "mosse") for e in ("none", "gamma", "tae", "clean")),
+                "synth/static/none"])
 
 
 def _env(root: Path) -> dict[str, str]:
@@ -142,7 +145,7 @@ def test_mlflow_has_every_stage_and_metric(tiny_study):
     tagged = [r for r in children if r.data.tags.get("enhancer") == "tae" and r.data.tags.get("tracker") == "kcf"]
     assert tagged and all(r.data.tags.get("benchmark") == "synth" and r.data.tags.get("git_sha") for r in tagged)
     cells = {r.info.run_name: r for r in children if r.data.tags.get("dvc_stage") == "evaluate"}
-    assert sorted(cells) == [f"synth/{t}/{e}" for t in ("kcf", "mosse") for e in ("gamma", "none", "tae")]
+    assert sorted(cells) == CELLS
     for name, run in cells.items():
         scores = json.loads((repo / "metrics" / "ope" / f"{name}.json").read_text())
         assert {k: run.data.metrics[k] for k in scores} == scores  # the numbers `dvc metrics show` lists
@@ -172,7 +175,7 @@ def test_the_printed_view_lists_the_cells_by_auc(tiny_study):
     assert f"the cells side by side in `mlflow ui`: {view_address(experiment.experiment_id, 'study')}" in first.stdout
     state = json.loads(json.loads(experiment.tags["mlflow.sharedViewState.study"])["state"])
     found = client.search_runs([experiment.experiment_id], state["searchFilter"], order_by=["metrics.auc DESC"])
-    assert sorted(r.info.run_name for r in found) == [f"synth/{t}/{e}" for t in ("kcf", "mosse") for e in ("gamma", "none", "tae")]
+    assert sorted(r.info.run_name for r in found) == CELLS
     scores = [json.loads((repo / "metrics" / "ope" / f"{r.info.run_name}.json").read_text())["auc"] for r in found]
     assert scores == sorted(scores, reverse=True)
 

@@ -22,7 +22,7 @@ train_enhancer:
   data:
     crop_size: 96   # the smallest crop SCT's AlexNet perceptual loss takes (pipelines/table2)
 train_tracker:
-  epochs: 1
+  epochs: 2              # budget=cpu's one warm-up epoch, then one of the log schedule (warmup_log needs it)
   batch_size: 2
   pairs_per_epoch: 4
   val_repeats: 1
