@@ -148,6 +148,22 @@ stages:
     outs:
       - ${paths.results}/${item.benchmark}/${item.tracker}/${pipeline.baseline_enhancer}
 
+  # The reference row of every table: the frame-1 box held, once per benchmark (it reads no frames).
+  track_reference:
+    matrix:
+      benchmark: ${pipeline.benchmarks}
+    cmd: >-
+      tae track --params params.yaml dataset=${item.benchmark} tracker=${pipeline.reference_tracker}
+      enhancer=none
+    deps:
+      - ${paths.prepared}/${item.benchmark}/index.json   # the boxes: it reads no frames
+      - ${paths.code}/src/tae/trackers
+    params:
+      - trackers.${pipeline.reference_tracker}
+      - track
+    outs:
+      - ${paths.results}/${item.benchmark}/${pipeline.reference_tracker}/none
+
   track:
     matrix:
       benchmark: ${pipeline.benchmarks}

@@ -293,6 +293,7 @@ report:
     tae: TAE
     clean: daylight
   tracker_labels:
+    static: Static box
     lpat: LPAT
     kcf: KCF
     csrt: CSRT
@@ -537,6 +538,9 @@ enhancers:
     weights: models/tae/last.ckpt
     options_from_checkpoint: true
 trackers:
+  static:
+    _target_: tae.trackers.make_tracker
+    name: static
   kcf:
     _target_: tae.trackers.make_tracker
     name: kcf
@@ -722,6 +726,7 @@ pipeline:
   - mosse
   trained_trackers:
   - lpat
+  reference_tracker: static
   clean_benchmarks:
   - synth
   trained_in_use:

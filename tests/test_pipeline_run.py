@@ -21,6 +21,9 @@ TINY = [
     "pipeline.trained_enhancers=[zero_dce_pp]",
     "report.tables=[{name: table1, layout: tracker_pairs, enhancer: tae}]",
 ]
+# The cells TINY scores: each tracker with each enhancer and by day (clean), and the static box.
+CELLS = sorted([*(f"synth/{t}/{e}" for t in ("lpat", "kcf", "mosse") for e in ("none", "gamma", "tae", "clean")),
+                "synth/static/none"])
 
 
 def _env(root: Path) -> dict[str, str]:
@@ -81,9 +84,13 @@ def test_dvc_repro_produces_metrics_and_reports(tiny_study):
     # LPAT trained inside the DAG on the daylight frames, TAE in its crops; every tracker by day
     assert json.loads((repo / "metrics" / "train" / "lpat.json").read_text())["frames"] == "high"
     assert json.loads((repo / "results" / "synth" / "lpat" / "tae" / "summary.json").read_text())["enhance_at"] == "crops"
+    static = json.loads((repo / "metrics" / "ope" / "synth" / "static" / "none.json").read_text())  # the frame-1 box held
+    assert set(static) == {"auc", "precision", "norm_precision"} and all(0.0 <= v <= 1.0 for v in static.values())
     tables = (repo / "reports" / "tables.md").read_text()
     assert "KCF(+TAE)" in tables and "MOSSE(+TAE)" in tables and "LPAT(+TAE)" in tables
-    assert "LPAT(+daylight)" in (repo / "reports" / "tables" / "clean.md").read_text()
+    assert tables.split("\n| Static box |")[0].count("| KCF") == 0, "the static box is the first row"
+    clean = (repo / "reports" / "tables" / "clean.md").read_text()
+    assert "LPAT(+daylight)" in clean and "| Static box |" in clean
     assert (repo / "reports" / "tables" / "table1.tex").read_text().startswith("% table1")
     aware = (repo / "reports" / "tables" / "table1_target_awareness.md").read_text()
     assert "| TAE |" in aware and "TAG" in aware  # metrics/train/tae.json's test-crop diagnostics
@@ -138,7 +145,7 @@ def test_mlflow_has_every_stage_and_metric(tiny_study):
     tagged = [r for r in children if r.data.tags.get("enhancer") == "tae" and r.data.tags.get("tracker") == "kcf"]
     assert tagged and all(r.data.tags.get("benchmark") == "synth" and r.data.tags.get("git_sha") for r in tagged)
     cells = {r.info.run_name: r for r in children if r.data.tags.get("dvc_stage") == "evaluate"}
-    assert sorted(cells) == scored_cells(repo)
+    assert sorted(cells) == CELLS
     for name, run in cells.items():
         scores = json.loads((repo / "metrics" / "ope" / f"{name}.json").read_text())
         assert {k: run.data.metrics[k] for k in scores} == scores  # the numbers `dvc metrics show` lists
@@ -155,14 +162,6 @@ def test_mlflow_has_every_stage_and_metric(tiny_study):
     assert [a.path for a in client.list_artifacts(parents[0].info.run_id)] == ["environment.json"]
 
 
-def scored_cells(repo: Path) -> list[str]:
-    """The cells `tae evaluate` scored (their metrics files), ``<benchmark>/<tracker>/<enhancer>``; the
-    tiny study's grid among them."""
-    cells = sorted(f"synth/{p.parent.name}/{p.stem}" for p in (repo / "metrics" / "ope" / "synth").glob("*/*.json"))
-    assert {f"synth/{t}/{e}" for t in ("lpat", "kcf", "mosse") for e in ("gamma", "none", "tae")} <= set(cells)
-    return cells
-
-
 def test_the_printed_view_lists_the_cells_by_auc(tiny_study):
     """`tae evaluate` prints the address of the saved view `study`: the cells it scored, best AUC first."""
     from mlflow.tracking import MlflowClient
@@ -176,7 +175,7 @@ def test_the_printed_view_lists_the_cells_by_auc(tiny_study):
     assert f"the cells side by side in `mlflow ui`: {view_address(experiment.experiment_id, 'study')}" in first.stdout
     state = json.loads(json.loads(experiment.tags["mlflow.sharedViewState.study"])["state"])
     found = client.search_runs([experiment.experiment_id], state["searchFilter"], order_by=["metrics.auc DESC"])
-    assert sorted(r.info.run_name for r in found) == scored_cells(repo)
+    assert sorted(r.info.run_name for r in found) == CELLS
     scores = [json.loads((repo / "metrics" / "ope" / f"{r.info.run_name}.json").read_text())["auc"] for r in found]
     assert scores == sorted(scores, reverse=True)
 

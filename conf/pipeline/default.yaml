@@ -1,8 +1,9 @@
 # @package _global_
 # The embedded default study (`dvc repro`): NightSynth, TAE and Zero-DCE++ trained on CPU, four
 # enhancers and the plain tracker; LPAT trained on NightSynth's daylight frames (`tae train-tracker`)
-# and three OpenCV trackers, also on the daylight rendering of the test split (the `clean` row). The registries `datasets`, `models`,
-# `enhancers` and `trackers` hold the configs the DVC matrix stages select by name
+# and three OpenCV trackers, also on the daylight rendering of the test split (the `clean` row), read
+# against the static box (the frame-1 box held). The registries `datasets`, `models`, `enhancers`
+# and `trackers` hold the configs the DVC matrix stages select by name
 # (`tae <stage> --params params.yaml enhancer=tae` picks `enhancers.tae`). Every benchmark, enhancer
 # and tracker of conf/ is registered, so adding one to the study is one override, e.g.
 # `'pipeline.benchmarks=[synth,uavdark135]' datasets.uavdark135.root=/data/UAVDark135`.
@@ -31,6 +32,7 @@ defaults:
   - /enhancer@enhancers.highlightnet: highlightnet
   - /enhancer@enhancers.hvi_cidnet: hvi_cidnet
   - /enhancer@enhancers.darkir: darkir
+  - /tracker@trackers.static: static
   - /tracker@trackers.kcf: kcf
   - /tracker@trackers.csrt: csrt
   - /tracker@trackers.mosse: mosse
@@ -80,6 +82,7 @@ pipeline:
   baseline_enhancer: none      # the plain tracker every Δ is measured against
   trackers: [lpat, kcf, csrt, mosse]   # keys of `trackers`
   trained_trackers: [lpat]     # trained by `tae train-tracker` on train_benchmark (keys of `trackers`)
+  reference_tracker: static    # the frame-1 box held (no enhancer): the first row of every table
   clean_benchmarks: [synth]    # benchmarks with a daylight rendering of their frames: a `clean` row per tracker
   # Derived, not to be set: the enhancers this pipeline trains (enhanced after their training
   # stage, depending on models/<name>) and the others (enhanced with the weights they are given);

@@ -17,6 +17,7 @@ labels:
   tae: TAE
   clean: daylight   # the `clean` row: NightSynth's daylight rendering of the test frames
 tracker_labels:
+  static: Static box
   lpat: LPAT
   kcf: KCF
   csrt: CSRT

@@ -293,6 +293,7 @@ report:
     tae: TAE
     clean: daylight
   tracker_labels:
+    static: Static box
     lpat: LPAT
     kcf: KCF
     csrt: CSRT
@@ -525,6 +526,9 @@ enhancers:
     weights: models/tae/last.ckpt
     options_from_checkpoint: true
 trackers:
+  static:
+    _target_: tae.trackers.make_tracker
+    name: static
   kcf:
     _target_: tae.trackers.make_tracker
     name: kcf
@@ -708,6 +712,7 @@ pipeline:
   - mil
   trained_trackers:
   - lpat
+  reference_tracker: static
   clean_benchmarks:
   - synth
   trained_in_use:

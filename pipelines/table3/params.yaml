@@ -293,6 +293,7 @@ report:
     tae: TAE
     clean: daylight
   tracker_labels:
+    static: Static box
     lpat: LPAT
     kcf: KCF
     csrt: CSRT
@@ -544,6 +545,9 @@ enhancers:
     weights: models/tae_ta/last.ckpt
     options_from_checkpoint: true
 trackers:
+  static:
+    _target_: tae.trackers.make_tracker
+    name: static
   kcf:
     _target_: tae.trackers.make_tracker
     name: kcf
@@ -831,6 +835,7 @@ pipeline:
   - csrt
   trained_trackers:
   - lpat
+  reference_tracker: static
   clean_benchmarks:
   - synth
   trained_in_use:

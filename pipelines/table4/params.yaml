@@ -293,6 +293,7 @@ report:
     tae: TAE
     clean: daylight
   tracker_labels:
+    static: Static box
     lpat: LPAT
     kcf: KCF
     csrt: CSRT
@@ -563,6 +564,9 @@ enhancers:
     weights: models/tae_lloc2_0/last.ckpt
     options_from_checkpoint: true
 trackers:
+  static:
+    _target_: tae.trackers.make_tracker
+    name: static
   kcf:
     _target_: tae.trackers.make_tracker
     name: kcf
@@ -1010,6 +1014,7 @@ pipeline:
   - csrt
   trained_trackers:
   - lpat
+  reference_tracker: static
   clean_benchmarks:
   - synth
   trained_in_use:

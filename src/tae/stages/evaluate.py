@@ -13,7 +13,7 @@ from omegaconf import DictConfig
 from tae.data import write_json_atomic
 from tae.evaluation import Protocol, parse_rule
 from tae.evaluation.plots import write_curve_csv
-from tae.reporting.grid import CLEAN_LABEL, SCORES, Cell, cell_metrics, compare_grid, load_benchmarks, score_grid
+from tae.reporting.grid import SCORES, Cell, cell_metrics, compare_grid, load_benchmarks, pipeline_cells, score_cells
 from tae.reporting.report import read_target_awareness, read_training_record
 from tae.stages.command import stage_main
 from tae.tracking import column_keys, pipeline_folder, save_runs_view, stage_run
@@ -39,16 +39,16 @@ def protocol_from(cfg: DictConfig) -> Protocol:
 
 
 def score_pipeline(cfg: DictConfig):
-    """Scores and Δs of every cell named by ``cfg.pipeline`` (shared by ``evaluate`` and ``report``)."""
+    """Scores and Δs of every cell named by ``cfg.pipeline`` (shared by ``evaluate`` and ``report``): each
+    tracker with each enhancer, on the daylight rendering (its Δ against the baseline is daylight minus
+    night) and the reference tracker."""
     pipeline, ev = cfg.pipeline, cfg.evaluation
     benchmarks = load_benchmarks(cfg.paths.prepared, pipeline.benchmarks)
     enhancers = [str(pipeline.baseline_enhancer), *[e for e in pipeline.enhancers if e != pipeline.baseline_enhancer]]
-    scored = score_grid(benchmarks, cfg.paths.results, list(pipeline.trackers), enhancers, protocol_from(cfg),
-                        split=ev.split, n_bootstrap=int(ev.n_bootstrap), seed=int(ev.seed))
-    by_day = {b: benchmarks[b] for b in pipeline.get("clean_in_use") or ()}
-    if by_day:  # each tracker on the daylight rendering: its Δ against the night frames is what night costs
-        scored.update(score_grid(by_day, cfg.paths.results, list(pipeline.trackers), [CLEAN_LABEL], protocol_from(cfg),
-                                 split=ev.split, n_bootstrap=int(ev.n_bootstrap), seed=int(ev.seed)))
+    cells = pipeline_cells(benchmarks, list(pipeline.trackers), enhancers, pipeline.get("reference_tracker"),
+                           pipeline.get("clean_in_use") or ())
+    scored = score_cells(benchmarks, cfg.paths.results, cells, protocol_from(cfg), split=ev.split,
+                         n_bootstrap=int(ev.n_bootstrap), seed=int(ev.seed))
     comparisons = compare_grid(scored, str(pipeline.baseline_enhancer))
     return benchmarks, scored, comparisons
 

@@ -12,7 +12,7 @@ from omegaconf import DictConfig, OmegaConf
 from tae import environment
 from tae.data.index import write_json_atomic, write_text_atomic
 from tae.evaluation.plots import plot_attribute_grid, plot_success_precision
-from tae.reporting.grid import Cell
+from tae.reporting.grid import REFERENCE_ENHANCER, Cell
 from tae.reporting.qualitative import qualitative_strip, tracks_for
 from tae.reporting.report import (
     TableSpec,
@@ -60,15 +60,16 @@ def run(cfg: DictConfig) -> Path:
     baseline = str(pipeline.baseline_enhancer)
     labels = dict(report.get("labels") or {})
     tracker_labels = dict(report.get("tracker_labels") or {})
+    reference = pipeline.get("reference_tracker")
+    by_day = list(pipeline.get("clean_in_use") or ())
     md_parts, tex_parts = [], []
     specs = [OmegaConf.to_container(raw, resolve=True) for raw in report.tables]
-    by_day = list(pipeline.get("clean_in_use") or ())
     if report.get("clean_table") and by_day:  # what night costs each tracker, where a daylight rendering exists
         specs.append({**OmegaConf.to_container(report.clean_table, resolve=True), "benchmarks": by_day})
     for raw in specs:
         spec = TableSpec.from_config(raw)
         rows = build_rows(spec, list(spec.benchmarks or pipeline.benchmarks), list(pipeline.trackers), baseline,
-                          labels, tracker_labels)
+                          labels, tracker_labels, reference)
         missing = sorted({c.key for r in rows for c in r.cells.values() if c not in scored})
         if missing:
             raise ValueError(f"report table {spec.name!r} needs results that the pipeline does not produce: "
@@ -106,6 +107,8 @@ def run(cfg: DictConfig) -> Path:
         pairs = {f"{tracker_labels.get(t, t)}{'' if e == baseline else '(+' + labels.get(e, e) + ')'}":
                  scored[Cell(bench, t, e)] for t in pipeline.trackers for e in (baseline, figure_enhancer)
                  if Cell(bench, t, e) in scored}
+        if reference:  # the floor every curve is read against
+            pairs = {tracker_labels.get(reference, reference): scored[Cell(bench, reference, REFERENCE_ENHANCER)], **pairs}
         plot_success_precision(pairs, fig_dir / "trackers", str(bench))
         by_enhancer = {labels.get(e, e) or e: scored[Cell(bench, main_tracker, e)] for e in enhancers}
         plot_success_precision(by_enhancer, fig_dir / "enhancers", f"{bench}, {tracker_labels.get(main_tracker, main_tracker)}")
