@@ -18,6 +18,7 @@ labels:
   tae_baseline: HighlightNet   # TAE's Baseline, trained as TAE is (Table 3 labels it Baseline)
   clean: daylight   # the `clean` row: NightSynth's daylight rendering of the test frames
 tracker_labels:
+  static: Static box
   lpat: LPAT
   kcf: KCF
   csrt: CSRT

@@ -7,7 +7,8 @@ search_region:         # enhance_at=search_region: the search square around the 
   context: ${train.data.context}
   outside: keep        # keep | region_curve (the rest of the frame through the region's global tone curve)
 split: test            # split of the prepared benchmark (all = every sequence)
-frames: low            # low: the benchmark's frames | high: NightSynth's daylight rendering (enhancer=none; label clean)
+frames: low            # low: the benchmark's frames | a paired rendering of the index, tracked as it is (enhancer=none):
+                       # high (NightSynth's daylight rendering; results .../<tracker>/clean) or low2 (its second exposure; .../low2)
 sequences: null        # optional list of sequence names to restrict the run
 n_jobs: 1              # worker processes (one sequence each at a time)
 isolate: true          # run sequences in worker processes even with n_jobs=1 (a native crash fails one sequence)

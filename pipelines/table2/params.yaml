@@ -296,6 +296,7 @@ report:
     tae_baseline: HighlightNet
     clean: daylight
   tracker_labels:
+    static: Static box
     lpat: LPAT
     kcf: KCF
     csrt: CSRT
@@ -555,6 +556,9 @@ enhancers:
     weights: models/tae_baseline/last.ckpt
     options_from_checkpoint: true
 trackers:
+  static:
+    _target_: tae.trackers.make_tracker
+    name: static
   kcf:
     _target_: tae.trackers.make_tracker
     name: kcf
@@ -804,6 +808,7 @@ pipeline:
   - csrt
   trained_trackers:
   - lpat
+  reference_tracker: static
   clean_benchmarks:
   - synth
   trained_in_use:

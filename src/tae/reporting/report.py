@@ -6,6 +6,12 @@ A table is described by a plain spec (from config), so every paper table is one 
   of the second against the first, one column block per benchmark;
 * ``enhancer_rows`` (Tables 2–4): one ``tracker``; a baseline row (the tracker alone) and one
   ``+<enhancer>`` row per enhancer (or per TAE variant), each compared with the baseline.
+
+What night costs each tracker is a ``tracker_pairs`` table whose enhancer is ``clean`` (the tracker
+on the daylight rendering of the same frames, compared with the night frames).
+
+Every layout starts with the reference tracker's row (the static frame-1 box), so a reader sees at
+once what each tracker adds over doing nothing.
 """
 
 from __future__ import annotations
@@ -22,7 +28,7 @@ import numpy as np
 
 from tae.evaluation import Comparison, OPEResult
 from tae.evaluation.tables import TableRow, paper_table
-from tae.reporting.grid import Cell
+from tae.reporting.grid import REFERENCE_ENHANCER, Cell
 
 METRIC_NAMES = {"auc": "AUC", "precision": "P", "norm_precision": "NormP."}
 
@@ -72,8 +78,9 @@ class BuiltRow:
 
 
 def build_rows(spec: TableSpec, benchmarks: Sequence[str], trackers: Sequence[str], baseline: str,
-               labels: Mapping[str, str], tracker_labels: Mapping[str, str]) -> list[BuiltRow]:
-    """The rows of ``spec`` over ``benchmarks`` (cells name ``results/<b>/<t>/<e>``)."""
+               labels: Mapping[str, str], tracker_labels: Mapping[str, str], reference: str | None = None) -> list[BuiltRow]:
+    """The rows of ``spec`` over ``benchmarks`` (cells name ``results/<b>/<t>/<e>``), after the
+    ``reference`` tracker's row where one is given."""
 
     def name(enhancer: str) -> str:
         return spec.label(enhancer, labels)
@@ -84,7 +91,7 @@ def build_rows(spec: TableSpec, benchmarks: Sequence[str], trackers: Sequence[st
     def cells(tracker: str, enhancer: str) -> dict[str, Cell]:
         return {b: Cell(b, tracker, enhancer) for b in benchmarks}
 
-    rows: list[BuiltRow] = []
+    rows: list[BuiltRow] = [BuiltRow(tname(reference), cells(reference, REFERENCE_ENHANCER), None)] if reference else []
     if spec.layout == "tracker_pairs":
         if not spec.enhancer:
             raise ValueError(f"report table {spec.name!r}: tracker_pairs needs `enhancer`")

@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 from collections import Counter
-from dataclasses import replace
 from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
-from tae.data import Sequence
 from tae.enhancers.offline import enhanced_sequence, read_manifest, read_seconds, time_file
 from tae.errors import ConfigError
 from tae.stages._runtime import (
@@ -23,7 +21,7 @@ from tae.stages._runtime import (
     raise_failures,
     split_sequences,
 )
-from tae.reporting.grid import CLEAN_LABEL
+from tae.reporting.grid import rendering_label
 from tae.stages.command import stage_main
 from tae.trackers.runner import TrackJob, TrackOutcome, run_tracking
 
@@ -40,15 +38,6 @@ EXAMPLES = (
 )
 
 
-def rendered(seq: Sequence, modality: str) -> Sequence:
-    """``seq`` with its frames replaced by another rendering of them (NightSynth's daylight ``high``)."""
-    if modality not in seq.extra_frames:
-        have = ", ".join(sorted(seq.extra_frames)) or "none"
-        raise ConfigError(f"track.frames={modality}: sequence {seq.name} has no {modality!r} frames (it has: {have}); "
-                          "only NightSynth renders its scenes by day")
-    return replace(seq, frames=seq.extra_frames[modality], extra_frames={})
-
-
 def run(cfg: DictConfig) -> TrackOutcome:
     """Write ``${paths.results}/<benchmark>/<tracker>/<enhancer>/`` (see ``tae.trackers.runner``)."""
     stage = cfg.track
@@ -61,18 +50,19 @@ def run(cfg: DictConfig) -> TrackOutcome:
         if cfg.enhancer.get("name") != "none":
             raise ConfigError(f"track.frames={frames} tracks a benchmark's {frames!r} rendering as it is: "
                               "set enhancer=none (enhancers act on the night frames)")
-        sequences = [rendered(seq, frames) for seq in sequences]
+        sequences = [seq.rendering(frames) for seq in sequences]
     make_tracker = factory(cfg.tracker)
     probe = make_tracker()  # fails fast on bad options; gives the label and hooks
     make_enhancer = factory(cfg.enhancer)
     # `none` is told from the config, as `tae enhance` tells it: only the online mode builds the
     # enhancer here (offline reads its frames from disk, and needs no torch for them).
     identity = cfg.enhancer.get("name") == "none"
-    label = enhancer_label(cfg, stage) if frames == "low" else str(stage.get("label") or CLEAN_LABEL)
+    label = enhancer_label(cfg, stage) if frames == "low" else str(stage.get("label") or rendering_label(frames))
     if not probe.reads_frames:
         if not identity:
-            raise ConfigError(f"tracker {probe.name!r} replays stored results: set enhancer=none and name the "
-                             "enhancer they were made with in tracker.enhancer_label")
+            raise ConfigError(f"tracker {probe.name!r} reads no frames (it replays stored results or holds the "
+                             "first box): set enhancer=none (for replayed files, name the enhancer they were made "
+                             "with in tracker.enhancer_label)")
         label = str(getattr(probe, "enhancer_label", label))
     mode = "none" if identity else str(stage.mode)
     if mode == "auto":  # enhance what the tracker looks at: its crops where it has the hook
