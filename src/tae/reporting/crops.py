@@ -13,7 +13,7 @@ import numpy as np
 
 from tae.evaluation.statistics import bootstrap_intervals
 from tae.reporting.grid import Cell
-from tae.trackers.diagnostics import KINDS, MEASURES
+from tae.trackers.diagnostic_names import KINDS, MEASURES
 
 
 def overall(per_sequence: Mapping[str, Mapping[str, Mapping[str, Any]]], n_bootstrap: int = 1000,

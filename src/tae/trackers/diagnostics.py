@@ -23,19 +23,16 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 import torch
 
 from tae.boxes import CropWindow
+from tae.trackers.diagnostic_names import KINDS, MEASURES, CropKind
 from tae.models.objectness import box_mask
 from tae.models.target_awareness import mask_iou, region_measures
 
-CropKind = Literal["template", "search"]
-KINDS: tuple[CropKind, ...] = ("template", "search")
-MEASURES = ("tag", "noise_amplification", "objectness_iou", "prior_iou", "mask_inside", "mask_outside",
-            "mask_contrast")
 
 
 @torch.no_grad()
